@@ -178,6 +178,8 @@ pub struct Dopri5<const N: usize> {
     /// Counters, summed over calls.
     pub stats: Stats,
     h_next_s: Option<f64>,
+    /// The proposal after the first accepted step of the last call.
+    first_step_s: Option<f64>,
     facold: f64,
     fsal: Option<Fsal<N>>,
 }
@@ -186,7 +188,7 @@ impl<const N: usize> Dopri5<N> {
     /// A fresh integrator with tolerances `tol`.
     #[must_use]
     pub fn new(tol: Tolerances<N>) -> Self {
-        Self { tol, stats: Stats::default(), h_next_s: None, facold: FACOLD_INIT, fsal: None }
+        Self { tol, stats: Stats::default(), h_next_s: None, first_step_s: None, facold: FACOLD_INIT, fsal: None }
     }
 
     /// Forgets the step-size proposal, the controller memory and the FSAL derivative
@@ -206,6 +208,17 @@ impl<const N: usize> Dopri5<N> {
     /// The step size (magnitude, s) the next call will try first, if known.
     pub fn proposed_step_s(&self) -> Option<f64> {
         self.h_next_s
+    }
+
+    /// Replaces the step size the next call tries first (`None`: estimate one).
+    pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
+        self.h_next_s = h_s;
+    }
+
+    /// The step size the controller proposed after the first accepted step of the last
+    /// call (magnitude, s), if that step was not cut short to land on the interval end.
+    pub fn first_step_s(&self) -> Option<f64> {
+        self.first_step_s
     }
 
     /// Integrates `y` from `t0_s` to `t1_s` (backwards if `t1_s < t0_s`).
@@ -374,6 +387,7 @@ impl<const N: usize> Dopri5<N> {
         }
         let tol = self.tol;
         let dir = (t1_s - t0_s).signum();
+        self.first_step_s = None;
         let mut h_abs = match self.h_next_s {
             Some(h) => h,
             None => initial_step(sys, &tol, t0_s, t1_s, y, &k[0], 5, &mut self.stats),
@@ -414,6 +428,11 @@ impl<const N: usize> Dopri5<N> {
                 let fac11 = e.powf(EXPO1);
                 let fac = (fac11 / self.facold.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
                 let mut h_new = h_try / fac;
+                if self.first_step_s.is_none() && !last {
+                    // The controller's proposal after the first step (a landing step is cut
+                    // to the interval and says nothing about the step size).
+                    self.first_step_s = Some(h_new);
+                }
                 if rejected {
                     h_new = h_new.min(h_try);
                 }

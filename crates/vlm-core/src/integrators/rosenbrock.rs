@@ -251,6 +251,8 @@ pub struct Rosenbrock23<const N: usize> {
     /// Counters, summed over calls.
     pub stats: Stats,
     h_next_s: Option<f64>,
+    /// The proposal after the first accepted step of the last call.
+    first_step_s: Option<f64>,
     fsal: Option<Fsal<N>>,
 }
 
@@ -263,7 +265,7 @@ impl<const N: usize> Rosenbrock23<N> {
     /// A fresh integrator with tolerances `tol`.
     #[must_use]
     pub fn new(tol: Tolerances<N>) -> Self {
-        Self { tol, stats: Stats::default(), h_next_s: None, fsal: None }
+        Self { tol, stats: Stats::default(), h_next_s: None, first_step_s: None, fsal: None }
     }
 
     /// Forgets the step-size proposal and the FSAL derivative (after a discontinuity of
@@ -282,6 +284,17 @@ impl<const N: usize> Rosenbrock23<N> {
     /// The step size (magnitude, s) the next call will try first, if known.
     pub fn proposed_step_s(&self) -> Option<f64> {
         self.h_next_s
+    }
+
+    /// Replaces the step size the next call tries first (`None`: estimate one).
+    pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
+        self.h_next_s = h_s;
+    }
+
+    /// The step size the controller proposed after the first accepted step of the last
+    /// call (magnitude, s), if that step was not cut short to land on the interval end.
+    pub fn first_step_s(&self) -> Option<f64> {
+        self.first_step_s
     }
 }
 
@@ -423,6 +436,7 @@ where
         }
         let tol = self.tol;
         let dir = (t1_s - t0_s).signum();
+        self.first_step_s = None;
         let mut h_abs = match self.h_next_s {
             Some(h) => h,
             None => initial_step(sys, &tol, t0_s, t1_s, y, &f0, 3, &mut self.stats),
@@ -469,6 +483,11 @@ where
             };
             if e <= 1.0 {
                 let mut fac = (SAFETY * e.powf(-1.0 / 3.0)).clamp(FAC_MIN, FAC_MAX);
+                if self.first_step_s.is_none() && !last {
+                    // The controller's proposal after the first step (a landing step is cut
+                    // to the interval and says nothing about the step size).
+                    self.first_step_s = Some(h_try * fac);
+                }
                 if rejected {
                     fac = fac.min(1.0);
                 }
