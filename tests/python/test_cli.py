@@ -474,8 +474,9 @@ def test_bad_log_rate_exits_2(tmp_path: Path) -> None:
 
 
 def test_numerical_failure_exits_1_with_a_finished_log(tmp_path: Path) -> None:
-    # RK4 with 5 ms steps on the stiff valve dynamics: non-finite state within periods.
-    s = short_scenario(2.0, integrator={"method": "rk4", "rk4_step_s": 0.005})
+    # A step bound below the integrator's 1e-14 s floor: the first step underflows, after
+    # the first sample has been recorded.
+    s = short_scenario(2.0, integrator={"max_step_s": 1e-15})
     (tmp_path / "s.json").write_text(json.dumps(s))
     p = vlm("run", "s.json", "-o", "out.mcap", cwd=tmp_path)
     assert p.returncode == EXIT_FAILED, p.stderr

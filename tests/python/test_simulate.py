@@ -141,9 +141,11 @@ def test_run_keeps_its_scenario_and_events() -> None:
 
 
 def test_integration_failure_raises_simulation_error_naming_time_and_state() -> None:
-    # Explicit RK4 with a 5 ms step on the coil's 0.3 ms time constant is unstable.
-    sc = short(duration_s=0.5).with_overrides({"integrator.method": "rk4", "integrator.rk4_step_s": 5e-3})
-    with pytest.raises(SimulationError, match=r"at t = [0-9.]+ s in channel\[\d\]\.valve\.current_a"):
+    # A step bound below the integrator's 1e-14 s floor: the first step underflows. (The
+    # model's limits keep even a coarse fixed-step RK4 bounded, so a real divergence is
+    # hard to provoke.)
+    sc = short(duration_s=0.5).with_overrides({"integrator.max_step_s": 1e-15})
+    with pytest.raises(SimulationError, match=r"at t = [0-9.]+ s in channel\[\d\]\.valve\.position_m.*underflow"):
         simulate(sc)
     with pytest.raises(vlm.VlmError):
         simulate(sc)

@@ -91,7 +91,8 @@ def test_failed_runs_stay_in_place() -> None:
 
 
 def test_simulation_failures_are_reported_per_run() -> None:
-    result = sweep(short(0.5), {"integrator.method": ["dopri5", "rk4"], "integrator.rk4_step_s": [2e-5, 5e-3]})
+    # The second run's step bound is below the integrator's 1e-14 s floor.
+    result = sweep(short(0.5), {"integrator.max_step_s": [5e-3, 1e-15]})
     assert result["error"][0] == ""
     assert result["error"][1].startswith("SimulationError: numerical failure at t = ")
 
@@ -161,7 +162,7 @@ def test_gil_is_released_during_a_sweep() -> None:
         time.sleep(0.05)
         before = ticks
         t0 = time.perf_counter()
-        sweep(short(1.0), {"valve.turns": [1000.0] * 4}, threads=2)
+        sweep(short(3.0), {"valve.turns": [1000.0] * 8}, threads=2)
         elapsed = time.perf_counter() - t0
         during = ticks - before
     finally:

@@ -395,8 +395,9 @@ fn default_output_is_out_slash_name() {
 #[test]
 fn numerical_failure_exits_1_and_keeps_a_finished_log() {
     let dir = temp_dir("failure");
-    // RK4 with 5 ms steps on the stiff valve dynamics diverges within the first periods.
-    let extra = r#", "integrator": {"method": "rk4", "rk4_step_s": 0.005}"#;
+    // A step bound below the integrator's 1e-14 s floor: the first step underflows, after
+    // the first sample has been recorded.
+    let extra = r#", "integrator": {"max_step_s": 1e-15}"#;
     fs::write(dir.join("s.json"), short_scenario(1.0, extra)).unwrap();
     fs::write(dir.join("out.mcap"), "old").unwrap();
     let o = vlm(&["run", "s.json", "-o", "out.mcap"], &dir);

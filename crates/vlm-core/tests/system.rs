@@ -166,7 +166,10 @@ fn single_pulse_impulse_is_independent_of_the_tolerance() {
         pulse(vlm_core::scenario::IntegratorParams { method: Method::Rk4, rk4_step_s: 2e-7, ..base });
     assert!(reference > 1e-6);
     for (rtol, bound) in [(1e-4, 1e-3), (1e-6, 1e-5), (1e-8, 1e-7), (1e-10, 1e-8)] {
-        let i = pulse(vlm_core::scenario::IntegratorParams { rtol, ..base });
+        // Both tolerances tighten together: with the absolute ones fixed, the plunger
+        // position (1e-13 m, 6e-8 of a 1.7 um opening) would set a floor.
+        let atol_scale = rtol / base.rtol;
+        let i = pulse(vlm_core::scenario::IntegratorParams { rtol, atol_scale, ..base });
         let rel = (i / reference - 1.0).abs();
         println!("single pulse, rtol {rtol:e}: impulse {i:.12e} N s, relative difference {rel:.2e}");
         assert!(rel <= bound, "rtol {rtol:e}: relative difference {rel:e}");
@@ -174,7 +177,9 @@ fn single_pulse_impulse_is_independent_of_the_tolerance() {
 }
 
 /// A 10 s closed-loop run: the adaptive and the stiff methods agree with a fine-step RK4
-/// reference on total impulse to 1e-6.
+/// reference on total impulse to 1e-6: DOPRI5 at rtol 1e-7, the second-order Rosenbrock
+/// method (whose global error per unit of tolerance is larger) at 1e-8, each with the
+/// absolute tolerances scaled with the relative one.
 #[test]
 fn adaptive_and_stiff_methods_agree_with_a_fine_step_reference() {
     let base = {
@@ -189,6 +194,7 @@ fn adaptive_and_stiff_methods_agree_with_a_fine_step_reference() {
     let with = |method: Method, rtol: f64, h: f64| {
         let mut sc = base.clone();
         sc.integrator.method = method;
+        sc.integrator.atol_scale = rtol / sc.integrator.rtol;
         sc.integrator.rtol = rtol;
         sc.integrator.rk4_step_s = h;
         run(&sc).0
@@ -197,7 +203,7 @@ fn adaptive_and_stiff_methods_agree_with_a_fine_step_reference() {
     let coarser = with(Method::Rk4, 1e-6, 5e-6).total_impulse_n_s;
     assert!((coarser / reference - 1.0).abs() < 1e-8, "reference converged: {coarser} vs {reference}");
     let dp = with(Method::Dopri5, 1e-7, 0.0 + 1e-5);
-    let ros = with(Method::Rosenbrock, 1e-7, 1e-5);
+    let ros = with(Method::Rosenbrock, 1e-8, 1e-5);
     println!(
         "impulse: RK4 {reference:.12e}, DOPRI5 {:.12e} ({} steps), Rosenbrock {:.12e} ({} steps)",
         dp.total_impulse_n_s, dp.steps, ros.total_impulse_n_s, ros.steps
@@ -338,4 +344,62 @@ fn from_json_names_the_field_and_refuses_arrays_for_objects() {
     v["valve"]["turns"] = serde_json::json!("many");
     let e = Scenario::from_value(&v).unwrap_err();
     assert!(e.to_string().starts_with("valve.turns: invalid type"), "{e}");
+}
+
+/// The closed-form coil current of partitioned stepping (`CurrentReference`): it solves
+/// eq. (28) with the plunger held (checked against the analytic RL step response and by
+/// differencing), starts exactly at the given current, and while the plunger is seated the
+/// deviation it leaves to the integrator has exactly zero rate.
+#[test]
+fn the_current_reference_is_the_seated_rl_solution() {
+    use vlm_core::system::model::{ChannelHeld, ChannelVector, CurrentReference, channel};
+    use vlm_core::valve::PlungerMode;
+    let sc = Scenario::paper();
+    let sim = Simulation::new(&sc).expect("valid");
+    let model = sim.model();
+    let p = model.valve.params();
+    let (l0, _) = model.valve.inductance_h(0.0);
+    let mut y = ChannelVector::zeros();
+    y[channel::CURRENT] = 0.05;
+    y[channel::CHIP_TEMPERATURE] = 400.0;
+    let t_a = 0.123;
+    let cref = CurrentReference::new(&model.valve, t_a, &y, p.supply_voltage_v);
+    assert_eq!(cref.current_a(t_a), 0.05);
+    let i_inf = p.supply_voltage_v / p.coil_resistance_ohm;
+    let tau = l0 / p.coil_resistance_ohm;
+    for dt in [1e-5, 1e-4, 3e-4, 1e-3, 5e-3] {
+        let analytic = i_inf + (0.05 - i_inf) * (-dt / tau).exp();
+        let i = cref.current_a(t_a + dt);
+        // (The time t_a + dt itself is rounded to ~1e-17 s.)
+        assert!((i - analytic).abs() < 1e-13, "dt {dt}: {i} vs {analytic}");
+        // (28) with x' = 0: L i' = V - R i, by a central difference.
+        let h = 1e-8;
+        let di = (cref.current_a(t_a + dt + h) - cref.current_a(t_a + dt - h)) / (2.0 * h);
+        let rhs = cref.rate_a_s(i);
+        assert!((di - rhs).abs() < 1e-6 * rhs.abs().max(1.0), "dt {dt}: {di} vs {rhs}");
+    }
+    let z = cref.to_deviation(t_a + 1e-3, &cref.to_physical(t_a + 1e-3, &y));
+    assert!((z - y).norm() < 1e-15);
+    // Seated: the deviation's rate is exactly zero at any time of the segment.
+    let held = ChannelHeld {
+        model,
+        voltage_v: p.supply_voltage_v,
+        mode: Some(PlungerMode::Seated),
+        p_tank0_pa: 5e5,
+        p_tank_rate_pa_s: 0.0,
+        t0_s: 0.0,
+        tank_has_liquid: true,
+        current: cref,
+    };
+    let mut z0 = cref.to_deviation(t_a, &y);
+    assert_eq!(z0[channel::CURRENT], 0.0);
+    let mut dz = ChannelVector::zeros();
+    for dt in [0.0, 2e-4, 1e-3] {
+        held.rhs(t_a + dt, &z0, &mut dz);
+        assert_eq!(dz[channel::CURRENT], 0.0, "dt {dt}");
+    }
+    // And an integration through the seated segment reproduces the closed form exactly.
+    let mut d = Dopri5::new(Tolerances::uniform(1e-6, 1e-12));
+    d.integrate(&held, t_a, t_a + 1e-3, &mut z0).expect("integrates");
+    assert_eq!(z0[channel::CURRENT], 0.0);
 }

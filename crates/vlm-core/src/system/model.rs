@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::attitude::{RigidBody, ThrusterGeometry, quaternion};
 use crate::control::HeaterDrive;
-use crate::integrators::OdeSystem;
+use crate::integrators::{OdeSystem, roots};
 use crate::tank::Tank;
 use crate::thruster::vaporization;
 use crate::thruster::{ChamberState, Thruster};
@@ -383,15 +383,14 @@ impl Model {
         if f_at(p_tank_pa) <= thrust_n {
             return 1.0;
         }
-        let (mut lo, mut hi) = (0.0, p_tank_pa);
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if f_at(mid) < thrust_n {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        // Thrust rises with chamber pressure: one sign change of f_at(p) - F on [0, p_t].
+        let (lo, hi) = roots::regula_falsi(
+            |p| f_at(p) - thrust_n,
+            (0.0, -thrust_n),
+            (p_tank_pa, f_at(p_tank_pa) - thrust_n),
+            |a, b| (b - a).abs() <= 1e-12 * p_tank_pa,
+            100,
+        );
         let p1 = 0.5 * (lo + hi);
         let m1 = th.nozzle().mass_flow_kg_s(th.vapour(), p1);
         let v = &self.valve;
@@ -593,9 +592,91 @@ impl Model {
     }
 }
 
+/// The coil current of eq. (28) while the plunger is held still (`x' = 0`): the RL circuit
+/// `L(x_a) i' = V - R_c i`, whose solution from `i(t_a) = i_a` is
+/// `i_ref(t) = i_a + (V / R_c - i_a) (1 - exp(-(t - t_a) R_c / L(x_a)))`.
+///
+/// Partitioned stepping integrates the *deviation* `delta = i - i_ref(t)` in place of `i`
+/// (a change of variables in the spirit of exponential integrators; Hochbruck & Ostermann,
+/// "Exponential integrators", *Acta Numerica* 19 (2010) 209-286): each channel segment
+/// (between PWM edges and plunger events) starts a new reference at its own start, so
+/// `delta(t_a) = 0`. While the plunger is seated or against the stop, eq. (28) *is* this
+/// linear equation, `delta' = -delta R_c / L` and `delta` stays exactly zero: the 0.3 ms
+/// current transient after each PWM edge is carried by the closed form and no longer bounds
+/// the step size. While the plunger moves, `delta` carries the back-EMF `i v dL/dx` and
+/// the change of `L(x)`, which are small and slow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurrentReference {
+    /// Start of the reference `t_a`, s.
+    pub t_a_s: f64,
+    /// Current at `t_a`, A.
+    pub i_a_a: f64,
+    /// Coil voltage `V`, V.
+    pub voltage_v: f64,
+    /// Coil resistance `R_c`, Ohm.
+    pub resistance_ohm: f64,
+    /// Inductance `L(x_a)`, H (eq. (27) at the position at `t_a`).
+    pub inductance_h: f64,
+}
+
+impl CurrentReference {
+    /// No reference: `i_ref = 0`, the integration variable is the current itself.
+    pub const NONE: Self = Self { t_a_s: 0.0, i_a_a: 0.0, voltage_v: 0.0, resistance_ohm: 0.0, inductance_h: 1.0 };
+
+    /// The reference through the channel state `y` (physical coordinates) at `t_a_s`.
+    #[inline]
+    pub fn new(valve: &Valve, t_a_s: f64, y: &ChannelVector, voltage_v: f64) -> Self {
+        Self {
+            t_a_s,
+            i_a_a: y[channel::CURRENT],
+            voltage_v,
+            resistance_ohm: valve.params().coil_resistance_ohm,
+            inductance_h: valve.inductance_h(y[channel::POSITION]).0,
+        }
+    }
+
+    /// `i_ref(t)`, A. Exactly `i_a` at `t_a`.
+    #[inline]
+    pub fn current_a(&self, t_s: f64) -> f64 {
+        if self.resistance_ohm == 0.0 || t_s == self.t_a_s {
+            return self.i_a_a;
+        }
+        let i_inf = self.voltage_v / self.resistance_ohm;
+        // `exp`, not `exp_m1`: the absolute rounding error is an ulp of `V / R_c` either way
+        // (1e-16 A), and `exp` costs a quarter as much (the profile of the attitude phase
+        // had `exp_m1` at a quarter of the run time).
+        let decay = (-(t_s - self.t_a_s) * self.resistance_ohm / self.inductance_h).exp();
+        i_inf + (self.i_a_a - i_inf) * decay
+    }
+
+    /// `i_ref'` where the reference is `i_ref`, A/s: eq. (28) with `x' = 0` at `L(x_a)`,
+    /// written as the valve model writes it, so that the seated deviation rate is exactly 0.
+    #[inline]
+    pub fn rate_a_s(&self, i_ref_a: f64) -> f64 {
+        (self.voltage_v - i_ref_a * self.resistance_ohm) / self.inductance_h
+    }
+
+    /// The integration vector (current replaced by its deviation) of the physical `y` at `t_s`.
+    #[inline]
+    pub fn to_deviation(&self, t_s: f64, y: &ChannelVector) -> ChannelVector {
+        let mut z = *y;
+        z[channel::CURRENT] -= self.current_a(t_s);
+        z
+    }
+
+    /// The physical channel state of the integration vector `z` at `t_s`.
+    #[inline]
+    pub fn to_physical(&self, t_s: f64, z: &ChannelVector) -> ChannelVector {
+        let mut y = *z;
+        y[channel::CURRENT] += self.current_a(t_s);
+        y
+    }
+}
+
 /// One channel with its coil voltage and plunger mode held over an interval and the tank
 /// pressure a linear function of time, `p_t(t) = p_t0 + p_t' (t - t0)`: an [`OdeSystem`]
-/// for partitioned stepping.
+/// for partitioned stepping, in the coordinates of [`CurrentReference`] (the current
+/// component is the deviation from `current`).
 #[derive(Debug, Clone, Copy)]
 pub struct ChannelHeld<'a> {
     /// The model.
@@ -612,6 +693,8 @@ pub struct ChannelHeld<'a> {
     pub t0_s: f64,
     /// Whether the tank still holds liquid.
     pub tank_has_liquid: bool,
+    /// The closed-form current the integration vector is relative to.
+    pub current: CurrentReference,
 }
 
 impl ChannelHeld<'_> {
@@ -624,16 +707,22 @@ impl ChannelHeld<'_> {
 
 impl OdeSystem<CH_STATES> for ChannelHeld<'_> {
     #[inline]
-    fn rhs(&self, t_s: f64, y: &ChannelVector, dydt: &mut ChannelVector) {
+    fn rhs(&self, t_s: f64, z: &ChannelVector, dzdt: &mut ChannelVector) {
+        let i_ref = self.current.current_a(t_s);
+        let mut y = *z;
+        y[channel::CURRENT] += i_ref;
         self.model.channel_rates(
-            y,
+            &y,
             self.voltage_v,
             self.mode,
             self.tank_pressure_pa(t_s),
             self.tank_has_liquid,
-            dydt,
+            dzdt,
             None,
         );
+        if self.current.resistance_ohm != 0.0 {
+            dzdt[channel::CURRENT] -= self.current.rate_a_s(i_ref);
+        }
     }
 }
 

@@ -29,13 +29,14 @@ use serde::Serialize;
 use thiserror::Error;
 
 use super::model::{
-    self, CH_STATES, CHANNELS, ChannelHeld, ChannelVector, EXPELLED, IMPULSE, Model, Sample, State, TANK_LIQUID,
+    self, CH_STATES, CHANNELS, ChannelHeld, ChannelVector, CurrentReference, EXPELLED, IMPULSE, Model, Sample, State, TANK_LIQUID,
     ch,
 };
 use crate::attitude::{EulerZyx, RigidBody, quaternion};
 use crate::control::ThrustPi;
 use crate::integrators::{
-    DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, dopri5::Dopri5, rk4, rosenbrock::Rosenbrock23,
+    DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, dopri5::Dopri5, rk4, roots,
+    rosenbrock::Rosenbrock23,
 };
 use crate::scenario::{Command, Method, Scenario, ScenarioError};
 use crate::tank::Tank;
@@ -212,35 +213,43 @@ fn crossed<const M: usize>(g0: &[f64; M], g1: &[f64; M]) -> bool {
     g0.iter().zip(g1).any(|(a, b)| (*a >= 0.0) != (*b >= 0.0))
 }
 
-/// Locates the earliest sign change of the event functions inside an accepted step, by
-/// bisection on the step's dense output (order 4 for DOPRI5, 2 for the Rosenbrock method).
-/// Returns the time just after the change (so that the state there has the new sign) and
-/// the interpolated state.
+/// Locates the earliest sign change of the event functions inside an accepted step, on
+/// the step's dense output (order 4 for DOPRI5, 2 for the Rosenbrock method): each function
+/// that changed sign is solved by [`roots::regula_falsi`] (Anderson-Bjorck) to a bracket of `1e-13 s + 1e-15 t`.
+/// Returns the earliest time just after a change (so that the state there has the new
+/// sign) and the interpolated state.
 fn locate<const N: usize, const M: usize, D: DenseOutput<N>>(
     step: &D,
     g_start: &[f64; M],
+    g_end: &[f64; M],
     events: &dyn Fn(f64, &SVector<f64, N>) -> [f64; M],
 ) -> (f64, SVector<f64, N>) {
-    let (mut a, mut b) = (step.t_start_s(), step.t_end_s());
     let mut y = SVector::<f64, N>::zeros();
-    for _ in 0..60 {
-        if (b - a).abs() <= 1e-13 + 1e-15 * b.abs() {
-            break;
+    let mut t_event = step.t_end_s();
+    for j in 0..M {
+        if (g_start[j] >= 0.0) == (g_end[j] >= 0.0) {
+            continue;
         }
-        let mid = 0.5 * (a + b);
-        step.interpolate_into(mid, &mut y);
-        if crossed(g_start, &events(mid, &y)) {
-            b = mid;
-        } else {
-            a = mid;
-        }
+        let t_later = t_event;
+        let (_, b) = roots::regula_falsi(
+            |t| {
+                step.interpolate_into(t, &mut y);
+                events(t, &y)[j]
+            },
+            (step.t_start_s(), g_start[j]),
+            (step.t_end_s(), g_end[j]),
+            // Done when converged, or when this change is known to come after one found.
+            |a, b| (b - a).abs() <= 1e-13 + 1e-15 * b.abs() || a >= t_later,
+            100,
+        );
+        t_event = t_event.min(b);
     }
-    if b == step.t_end_s() {
+    if t_event == step.t_end_s() {
         y = step.y_end();
     } else {
-        step.interpolate_into(b, &mut y);
+        step.interpolate_into(t_event, &mut y);
     }
-    (b, y)
+    (t_event, y)
 }
 
 /// Watches the accepted steps of an integration for a sign change of the event functions.
@@ -257,7 +266,7 @@ impl<const N: usize, const M: usize> EventDetector<'_, N, M> {
     fn stops_at<D: DenseOutput<N>>(&mut self, step: &D) -> bool {
         let g_end = (self.events)(step.t_end_s(), &step.y_end());
         if crossed(&self.g_start, &g_end) {
-            self.hit = Some(locate(step, &self.g_start, self.events));
+            self.hit = Some(locate(step, &self.g_start, &g_end, self.events));
             true
         } else {
             self.g_start = g_end;
@@ -318,6 +327,24 @@ where
         }))
     }
 
+    /// Sets the step size the next call tries first (adaptive methods).
+    fn set_proposal(&mut self, h_s: f64) {
+        match self {
+            Self::Dopri5(s) => s.set_proposed_step_s(Some(h_s)),
+            Self::Rosenbrock(s) => s.set_proposed_step_s(Some(h_s)),
+            Self::Rk4 { .. } => {}
+        }
+    }
+
+    /// The first accepted (not interval-cut) step of the last call (adaptive methods).
+    fn first_step(&self) -> Option<f64> {
+        match self {
+            Self::Dopri5(s) => s.first_step_s(),
+            Self::Rosenbrock(s) => s.first_step_s(),
+            Self::Rk4 { .. } => None,
+        }
+    }
+
     fn locates_events(&self) -> bool {
         !matches!(self, Self::Rk4 { .. })
     }
@@ -336,6 +363,30 @@ where
             Self::Rosenbrock(s) => s.stats,
             Self::Rk4 { stats, .. } => *stats,
         }
+    }
+}
+
+/// What starts a channel segment: the key of the step-size memory
+/// ([`Simulation::integrate_channel`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SegmentStart {
+    /// The start of a PWM period (rising edge, or no edge at zero duty).
+    Period,
+    /// The channel's falling edge.
+    FallingEdge,
+    /// Another channel's edge (recorded PWM edges): the segment continues the last one.
+    Split,
+}
+
+/// Slots of the step-size memory: period start, falling edge, and an event into each
+/// plunger mode.
+const STEP_MEMORY_SLOTS: usize = 5;
+
+fn event_slot(mode: PlungerMode) -> usize {
+    match mode {
+        PlungerMode::Seated => 2,
+        PlungerMode::Free => 3,
+        PlungerMode::AtStop => 4,
     }
 }
 
@@ -370,6 +421,11 @@ pub struct Simulation {
     pis: [ThrustPi; CHANNELS],
     /// One integrator per channel (partitioned stepping).
     steppers: [Stepper<CH_STATES>; CHANNELS],
+    /// Per channel, the first step size that succeeded after each kind of segment start
+    /// the last time it occurred ([`SegmentStart`], [`event_slot`]): the PWM loop repeats
+    /// itself, so last period's step after (say) the falling edge is the best first guess
+    /// for this period's.
+    step_memory: [[Option<f64>; STEP_MEMORY_SLOTS]; CHANNELS],
     /// Propellant drawn from the tank per second over the last period, kg/s.
     tank_draw_rate_kg_s: f64,
     next_command: usize,
@@ -430,6 +486,12 @@ impl Simulation {
         let ip = s.integrator;
         let mut tol = Tolerances::<CH_STATES>::uniform(ip.rtol, 0.0);
         tol.atol = model::channel_absolute_tolerance() * ip.atol_scale;
+        // The integration variable is the current's deviation from the closed form
+        // (`CurrentReference`), near zero while the current itself is not: its error is
+        // the current's error, measured against the coil's scale `rtol V / R_c`.
+        let i_scale_a = s.valve.supply_voltage_v / s.valve.coil_resistance_ohm;
+        let ci = model::channel::CURRENT;
+        tol.atol[ci] = tol.atol[ci].max(ip.rtol * i_scale_a);
         tol.max_step_s = ip.max_step_s;
         let stepper = Stepper::new(&ip, tol);
         let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
@@ -444,6 +506,7 @@ impl Simulation {
             n_periods,
             f_pwm_hz,
             steppers: [stepper.clone(), stepper.clone(), stepper.clone(), stepper],
+            step_memory: [[None; STEP_MEMORY_SLOTS]; CHANNELS],
             tank_draw_rate_kg_s: 0.0,
             next_command: 0,
             attitude_target: None,
@@ -748,24 +811,48 @@ impl Simulation {
         for st in &mut self.steppers {
             st.discontinuity();
         }
+        if !self.scenario.recorder.pwm_edges {
+            // Nothing is read between the period's ends: each channel runs through its own
+            // falling edge only, never split at another channel's.
+            for c in 0..CHANNELS {
+                let te = edges.iter().find(|(_, c2)| *c2 == c).map_or(f64::INFINITY, |e| e.0);
+                let mut segments = [(t0, t1, voltage[c]), (t1, t1, 0.0)];
+                if te.is_finite() {
+                    segments = [(t0, te, supply), (te, t1, 0.0)];
+                }
+                for (start, (ta, tb, v)) in [SegmentStart::Period, SegmentStart::FallingEdge].into_iter().zip(segments) {
+                    if tb > ta {
+                        self.integrate_channel(c, start, ta, tb, v, &tank, &mut yc[c]).map_err(|e| {
+                            SimulationError::from_integration(&e, |i| channel_component_name(c, i))
+                        })?;
+                    }
+                }
+            }
+            self.sync_channels(&yc, m_tank0);
+            let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
+            self.tank_draw_rate_kg_s = drawn / (t1 - t0);
+            self.advance_attitude(t0, t1, &impulse0);
+            return Ok(());
+        }
         let mut ta = t0;
+        let mut starts = [SegmentStart::Period; CHANNELS];
         for (te, c) in edges {
             if !te.is_finite() {
                 break;
             }
-            self.integrate_channels(ta, te, &voltage, &tank, &mut yc)?;
+            self.integrate_channels(ta, te, &voltage, &mut starts, &tank, &mut yc)?;
             self.sync_channels(&yc, m_tank0);
             ta = ta.max(te);
             voltage[c] = 0.0;
-            self.steppers[c].discontinuity();
+            starts[c] = SegmentStart::FallingEdge;
             // Channels whose edges coincide are switched together and recorded once.
             let next_same = edges.iter().any(|(t2, c2)| *t2 == te && *c2 != c && voltage[*c2] > 0.0);
-            if self.scenario.recorder.pwm_edges && !next_same {
+            if !next_same {
                 self.fill_sample(te, &voltage);
                 observer.sample(&self.sample);
             }
         }
-        self.integrate_channels(ta, t1, &voltage, &tank, &mut yc)?;
+        self.integrate_channels(ta, t1, &voltage, &mut starts, &tank, &mut yc)?;
         self.sync_channels(&yc, m_tank0);
         let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
         self.tank_draw_rate_kg_s = drawn / (t1 - t0);
@@ -813,6 +900,7 @@ impl Simulation {
         ta: f64,
         tb: f64,
         voltage: &[f64; CHANNELS],
+        starts: &mut [SegmentStart; CHANNELS],
         tank: &TankOverPeriod,
         yc: &mut [ChannelVector; CHANNELS],
     ) -> Result<(), SimulationError> {
@@ -820,7 +908,8 @@ impl Simulation {
             return Ok(());
         }
         for c in 0..CHANNELS {
-            self.integrate_channel(c, ta, tb, voltage[c], tank, &mut yc[c])
+            let start = std::mem::replace(&mut starts[c], SegmentStart::Split);
+            self.integrate_channel(c, start, ta, tb, voltage[c], tank, &mut yc[c])
                 .map_err(|e| SimulationError::from_integration(&e, |i| channel_component_name(c, i)))?;
         }
         Ok(())
@@ -828,10 +917,14 @@ impl Simulation {
 
     /// One channel over `[ta, tb]`, stopping at every event (plunger lift-off and
     /// touch-down, the kinks of the chamber model) to switch its plunger mode and restart
-    /// its integrator there.
+    /// its integrator there. `y` is in physical coordinates; each segment is integrated
+    /// with the coil current relative to the closed form of [`CurrentReference`] started
+    /// at the segment's beginning.
+    #[allow(clippy::too_many_arguments)]
     fn integrate_channel(
         &mut self,
         c: usize,
+        start: SegmentStart,
         ta: f64,
         tb: f64,
         voltage_v: f64,
@@ -839,7 +932,7 @@ impl Simulation {
         y: &mut ChannelVector,
     ) -> Result<(), IntegrationError> {
         let model = &self.model;
-        let held = |mode: Option<PlungerMode>| ChannelHeld {
+        let held = |mode: Option<PlungerMode>, current: CurrentReference| ChannelHeld {
             model,
             voltage_v,
             mode,
@@ -847,35 +940,61 @@ impl Simulation {
             p_tank_rate_pa_s: tank.rate_pa_s,
             t0_s: tank.t0_s,
             tank_has_liquid: tank.has_liquid,
+            current,
         };
         let stepper = &mut self.steppers[c];
+        // A new reference changes the integration variable: the stored derivative is stale.
+        stepper.discontinuity();
         if !stepper.locates_events() {
-            stepper.advance(&held(None), ta, tb, y)?;
+            let cref = CurrentReference::new(&model.valve, ta, y, voltage_v);
+            let mut z = cref.to_deviation(ta, y);
+            stepper.advance(&held(None, cref), ta, tb, &mut z)?;
+            *y = cref.to_physical(tb, &z);
             project_onto_stops(model, y);
             return Ok(());
         }
         let mut t = ta;
-        let mut mode = classify(&held(None), t, y);
+        let mut mode = classify(&held(None, CurrentReference::NONE), t, y);
+        let mut slot = match start {
+            SegmentStart::Period => Some(0),
+            SegmentStart::FallingEdge => Some(1),
+            SegmentStart::Split => None,
+        };
         // Bound the number of events in one segment: a chattering contact must not stall.
         for _ in 0..1000 {
-            let sys = held(Some(mode));
-            let events = |t_e: f64, ye: &ChannelVector| {
-                model.channel_events(ye, voltage_v, mode, sys.tank_pressure_pa(t_e))
+            if let Some(h) = slot.and_then(|k| self.step_memory[c][k]) {
+                stepper.set_proposal(h);
+            }
+            let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
+            let sys = held(Some(mode), cref);
+            let events = |t_e: f64, ze: &ChannelVector| {
+                model.channel_events(&cref.to_physical(t_e, ze), voltage_v, mode, sys.tank_pressure_pa(t_e))
             };
-            let Some(te) = stepper.advance_until(&sys, t, tb, y, &events)? else {
+            let mut z = cref.to_deviation(t, y);
+            let hit = stepper.advance_until(&sys, t, tb, &mut z, &events)?;
+            if let (Some(k), Some(h)) = (slot, stepper.first_step()) {
+                self.step_memory[c][k] = Some(h);
+            }
+            let Some(te) = hit else {
+                *y = cref.to_physical(tb, &z);
                 self.modes[c] = mode;
                 return Ok(());
             };
+            *y = cref.to_physical(te, &z);
             self.events_located += 1;
             t = te;
             stepper.discontinuity();
             project_onto_stops(model, y);
             mode = classify(&sys, t, y);
+            slot = Some(event_slot(mode));
         }
         // Too many events: finish the segment with the mode inferred at each evaluation.
-        stepper.advance(&held(None), t, tb, y)?;
+        let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
+        let mut z = cref.to_deviation(t, y);
+        stepper.advance(&held(None, cref), t, tb, &mut z)?;
+        *y = cref.to_physical(tb, &z);
         project_onto_stops(model, y);
-        self.modes[c] = classify(&held(None), tb, y);
+        self.modes[c] = classify(&held(None, CurrentReference::NONE), tb, y);
         Ok(())
     }
 
@@ -964,7 +1083,8 @@ fn project_onto_stops(model: &Model, y: &mut ChannelVector) {
 fn channel_component_name(c: usize, i: usize) -> String {
     const NAMES: [&str; CH_STATES] = [
         "valve.position_m",
-        "valve.current_a",
+        // The integration variable: the current's deviation from its closed form.
+        "valve.current_deviation_a",
         "chamber.liquid_mass_kg",
         "chamber.vapour_mass_kg",
         "chamber.chip_temperature_k",
