@@ -2,9 +2,10 @@
 #
 #   make venv    .venv with maturin, numpy, pytest, mypy (once; redone when this file changes)
 #   make build   every Rust target (vlm-py via maturin) and the Python module into .venv
-#   make test    clippy (-D warnings), build, then cargo tests, stubtest of the .pyi stubs, mypy --strict, pytest
+#   make test    clippy (-D warnings), build, then cargo tests, stubtest of the .pyi stubs, mypy --strict,
+#                a smoke run of every bench, pytest
 #   make run     the main job: the paper's scenario to out/paper.mcap
-#   make bench   criterion benches
+#   make bench   criterion benches and the Python benches, from release builds
 #   make lint    clippy on everything, warnings as errors
 #   make clean   remove build products and .venv
 
@@ -21,8 +22,8 @@ CARGO_LOCKED := --locked
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PIP_NO_INPUT := 1
 
-.PHONY: all venv build build-rust build-python test test-rust test-python stubtest typecheck \
-	run bench lint clean
+.PHONY: all venv build build-rust build-python build-python-release test test-rust test-python \
+	stubtest typecheck run bench bench-smoke lint clean
 
 all: build
 
@@ -49,8 +50,12 @@ build-rust:
 build-python: $(VENV_STAMP)
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop $(CARGO_LOCKED)
 
+# The module from a release build, for the benches (`make test` puts the dev build back).
+build-python-release: $(VENV_STAMP)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --release $(CARGO_LOCKED)
+
 # pytest last: its summary is the closing line of the log.
-test: lint build test-rust stubtest typecheck test-python
+test: lint build test-rust stubtest typecheck bench-smoke test-python
 
 test-rust: build-rust
 	$(CARGO) test --workspace --exclude vlm-py $(CARGO_LOCKED)
@@ -69,9 +74,15 @@ run:
 	mkdir -p out
 	$(CARGO) run --release $(CARGO_LOCKED) -p vlm-cli -- run -o out/paper.mcap
 
-bench: build-python
+bench: build-python-release
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches
 	$(VENV_PY) benches/python/bench_python.py
+
+# Every bench once (criterion's --test mode; the Python benches --quick, on the dev build
+# `make test` installs): they must keep running, they are not measured here.
+bench-smoke: build-python
+	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches -- --test
+	$(VENV_PY) benches/python/bench_python.py --quick
 
 lint:
 	$(CARGO) clippy --workspace --all-targets $(CARGO_LOCKED) -- -D warnings

@@ -7,12 +7,15 @@
    against vlm's own integration of the same channel (``ChannelModel.integrate``, DOPRI5
    in Rust), wall time and delivered mass.
 
-Run: ``.venv/bin/python benches/python/bench_python.py`` (the module as ``make test``
-installs it; numbers depend on its build profile, see docs/performance.md).
+Run: ``.venv/bin/python benches/python/bench_python.py`` (``make bench`` installs the
+module from a release build first; numbers depend on the build profile, see
+docs/performance.md). ``--quick`` (``make test``'s smoke run): 32 sweep runs, one
+repetition each, so that the benches are known to run, not to measure.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -23,29 +26,29 @@ import vlm
 TANK_PA = 5e5
 
 
-def sweep_bench() -> None:
+def sweep_bench(runs: int, repeats: int) -> None:
     sc = vlm.Scenario.paper().with_overrides(
         {
             "duration_s": 0.5,
             "commands": [{"kind": "thrust", "at_s": 0.0, "thrust_n": [0.5e-3, 0.0, 0.0, 0.0]}],
         }
     )
-    overrides = {"thruster.alpha1": np.linspace(0.046, 0.05, 256)}
+    overrides = {"thruster.alpha1": np.linspace(0.046, 0.05, runs)}
     medians = {}
     for threads in (1, 2):
         times = []
-        for _ in range(3):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             r = vlm.sweep(sc, overrides, threads=threads)
             times.append(time.perf_counter() - t0)
             assert all(e == "" for e in r["error"])
         medians[threads] = statistics.median(times)
-        print(f"| sweep, 256 runs of 0.5 s, threads = {threads} | {medians[threads]:.3f} s | "
-              f"{256 / medians[threads]:.0f} runs/s |")
+        print(f"| sweep, {runs} runs of 0.5 s, threads = {threads} | {medians[threads]:.3f} s | "
+              f"{runs / medians[threads]:.0f} runs/s |")
     print(f"| sweep speed-up, 2 threads over 1 | {medians[1] / medians[2]:.2f}x | |")
 
 
-def scipy_bench() -> None:
+def scipy_bench(repeats: int) -> None:
     import scipy.integrate as si
 
     model = vlm.ChannelModel(vlm.Scenario.paper())
@@ -68,9 +71,9 @@ def scipy_bench() -> None:
         assert sol.success, sol.message
         return float(sol.y[5, -1]), int(sol.nfev)
 
-    def timed(fn):  # median of 3
+    def timed(fn):  # median of `repeats`
         ts, out = [], None
-        for _ in range(3):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             out = fn()
             ts.append(time.perf_counter() - t0)
@@ -85,7 +88,10 @@ def scipy_bench() -> None:
 
 
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, no repetitions")
+    args = parser.parse_args()
     print("| benchmark | median | notes |")
     print("|---|---|---|")
-    sweep_bench()
-    scipy_bench()
+    sweep_bench(runs=32 if args.quick else 256, repeats=1 if args.quick else 3)
+    scipy_bench(repeats=1 if args.quick else 3)
