@@ -23,7 +23,7 @@
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
@@ -70,9 +70,9 @@ struct Channels {
     log: Channel,
 }
 
-/// An open log.
-pub struct McapLog {
-    writer: Writer<BufWriter<File>>,
+/// An open log, in a file (the default) or any seekable writer.
+pub struct McapLog<W: Write + Seek = BufWriter<File>> {
+    writer: Writer<W>,
     channels: Channels,
     buf: Vec<u8>,
     /// The scenario file, for `/log`'s `file` field.
@@ -92,18 +92,18 @@ pub struct LogStart<'a> {
     pub source: &'a str,
 }
 
-fn add_schema(w: &mut Writer<BufWriter<File>>, def: &SchemaDef) -> Result<u16, McapError> {
+fn add_schema<W: Write + Seek>(w: &mut Writer<W>, def: &SchemaDef) -> Result<u16, McapError> {
     let text = serde_json::to_vec_pretty(&def.schema).map_err(std::io::Error::from)?;
     w.add_schema(def.name, SCHEMA_ENCODING, &text)
 }
 
-fn add_channel(w: &mut Writer<BufWriter<File>>, schema: u16, topic: &str) -> Result<Channel, McapError> {
+fn add_channel<W: Write + Seek>(w: &mut Writer<W>, schema: u16, topic: &str) -> Result<Channel, McapError> {
     let id = w.add_channel(schema, topic, MESSAGE_ENCODING, &BTreeMap::new())?;
     Ok(Channel { id, sequence: 0, last_ns: 0 })
 }
 
-fn put<T: Serialize>(
-    w: &mut Writer<BufWriter<File>>,
+fn put<T: Serialize, W: Write + Seek>(
+    w: &mut Writer<W>,
     buf: &mut Vec<u8>,
     ch: &mut Channel,
     time_ns: u64,
@@ -123,17 +123,39 @@ fn put<T: Serialize>(
 }
 
 impl McapLog {
-    /// Starts a log in `file`: header, `vlm.run` metadata, the scenario attachment, the
-    /// schemas and channels.
+    /// Starts a log in `file` (through a 1 MiB buffer): header, `vlm.run` metadata, the
+    /// scenario attachment, the schemas and channels.
     ///
     /// # Errors
     ///
     /// An I/O error.
     pub fn create(file: File, start: &LogStart<'_>) -> Result<Self, McapError> {
-        let mut w = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
-            .profile("")
-            .create(BufWriter::with_capacity(1 << 20, file))?;
+        Self::with_writer(BufWriter::with_capacity(1 << 20, file), start)
+    }
+
+    /// Writes the `vlm.summary` metadata, the summary section and the footer, and flushes
+    /// the file to disk.
+    ///
+    /// # Errors
+    ///
+    /// An I/O error.
+    pub fn finish(mut self, summary: BTreeMap<String, String>) -> Result<(), McapError> {
+        self.writer.write_metadata(&Metadata { name: SUMMARY_METADATA.to_owned(), metadata: summary })?;
+        self.writer.finish()?;
+        let file = self.writer.into_inner().into_inner().map_err(|e| McapError::Io(e.into_error()))?;
+        file.sync_all()?;
+        Ok(())
+    }
+}
+
+impl<W: Write + Seek> McapLog<W> {
+    /// Starts a log in `out` ([`McapLog::create`] for files).
+    ///
+    /// # Errors
+    ///
+    /// An I/O error.
+    pub fn with_writer(out: W, start: &LogStart<'_>) -> Result<Self, McapError> {
+        let mut w = WriteOptions::new().compression(Some(Compression::Zstd)).profile("").create(out)?;
         w.write_metadata(&Metadata { name: START_METADATA.to_owned(), metadata: start.metadata.clone() })?;
         w.attach(&Attachment {
             log_time: 0,
@@ -218,19 +240,5 @@ impl McapLog {
             line: 0,
         };
         put(&mut self.writer, &mut self.buf, &mut self.channels.log, time_ns, &msg)
-    }
-
-    /// Writes the `vlm.summary` metadata, the summary section and the footer, and flushes
-    /// the file to disk.
-    ///
-    /// # Errors
-    ///
-    /// An I/O error.
-    pub fn finish(mut self, summary: BTreeMap<String, String>) -> Result<(), McapError> {
-        self.writer.write_metadata(&Metadata { name: SUMMARY_METADATA.to_owned(), metadata: summary })?;
-        self.writer.finish()?;
-        let file = self.writer.into_inner().into_inner().map_err(|e| McapError::Io(e.into_error()))?;
-        file.sync_all()?;
-        Ok(())
     }
 }

@@ -11,6 +11,7 @@ use std::fs;
 use std::io::{self, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
@@ -86,11 +87,48 @@ impl Drop for TempFile {
     }
 }
 
-/// The observer of a run: writes samples and events to the log, draws the progress bar,
-/// stops on SIGINT or a write error.
+/// What the simulation thread hands the log writer.
+#[allow(clippy::large_enum_variant, reason = "nearly every item is a sample: boxing would allocate per sample")]
+enum LogItem {
+    /// A sample; with `state`, the state topics are written too (else only the valves).
+    Sample { sample: Sample, state: bool },
+    /// A scenario event (a command taking effect).
+    Event { time_ns: u64, message: String },
+}
+
+/// Capacity of the queue between the simulation and the log writer, in items: a few
+/// hundred kilobytes, so that memory stays fixed (a simulation faster than the writer
+/// waits for it) while the writer's bursts (zstd chunks) do not stall the simulation.
+const LOG_QUEUE: usize = 256;
+
+/// The log writer thread: encodes, compresses and writes what the simulation sends, so that
+/// with a second core the log costs the simulation next to nothing. Returns the first write
+/// error, after which it stops reading (the simulation sees `failed` and stops).
+fn write_log_items<W: Write + io::Seek>(
+    log: &mut McapLog<W>,
+    items: &Receiver<LogItem>,
+    failed: &AtomicBool,
+) -> Option<McapError> {
+    for item in items {
+        let r = match &item {
+            LogItem::Sample { sample, state } => {
+                if *state { log.write_state(sample) } else { Ok(()) }.and_then(|()| log.write_valves(sample))
+            }
+            LogItem::Event { time_ns, message } => log.log(*time_ns, Level::Info, "scenario", message),
+        };
+        if let Err(e) = r {
+            failed.store(true, Ordering::SeqCst);
+            return Some(e);
+        }
+    }
+    None
+}
+
+/// The observer of a run: hands samples and events to the log writer, draws the progress
+/// bar, stops on SIGINT or a write error.
 struct RunObserver<'a> {
-    log: Option<&'a mut McapLog>,
-    log_error: Option<McapError>,
+    log: Option<SyncSender<LogItem>>,
+    log_failed: &'a AtomicBool,
     progress: Option<Progress>,
     interrupt: &'a AtomicBool,
     /// PWM periods started (`keep_going` calls).
@@ -104,9 +142,11 @@ struct RunObserver<'a> {
 }
 
 impl RunObserver<'_> {
-    fn keep(&mut self, r: Result<(), McapError>) {
-        if let Err(e) = r {
-            self.log_error.get_or_insert(e);
+    /// Queues an item for the writer (a writer that stopped on an error has said so through
+    /// `log_failed`; the run stops at the next period).
+    fn send(&self, item: LogItem) {
+        if let Some(tx) = &self.log {
+            let _ = tx.send(item);
         }
     }
 }
@@ -114,10 +154,9 @@ impl RunObserver<'_> {
 impl Observer for RunObserver<'_> {
     fn sample(&mut self, s: &Sample) {
         let boundary = std::mem::take(&mut self.boundary_pending);
-        if self.log_error.is_some() {
+        if self.log.is_none() || self.log_failed.load(Ordering::Relaxed) {
             return;
         }
-        let Some(log) = self.log.as_deref_mut() else { return };
         let state = match self.state_every {
             None => true,
             // The sample at the start of period k (k = periods - 1), or the final one.
@@ -125,18 +164,11 @@ impl Observer for RunObserver<'_> {
                 (boundary && (self.periods - 1).is_multiple_of(every)) || s.time_s >= self.duration_s
             }
         };
-        let r = if state { log.write_state(s) } else { Ok(()) }.and_then(|()| log.write_valves(s));
-        self.keep(r);
+        self.send(LogItem::Sample { sample: *s, state });
     }
 
     fn event(&mut self, time_s: f64, message: &str) {
-        if self.log_error.is_some() {
-            return;
-        }
-        if let Some(log) = self.log.as_deref_mut() {
-            let r = log.log(ns(time_s), Level::Info, "scenario", message);
-            self.keep(r);
-        }
+        self.send(LogItem::Event { time_ns: ns(time_s), message: message.to_owned() });
     }
 
     fn keep_going(&mut self) -> bool {
@@ -145,7 +177,7 @@ impl Observer for RunObserver<'_> {
         }
         self.periods += 1;
         self.boundary_pending = true;
-        !self.interrupt.load(Ordering::SeqCst) && self.log_error.is_none()
+        !self.interrupt.load(Ordering::SeqCst) && !self.log_failed.load(Ordering::Relaxed)
     }
 }
 
@@ -401,24 +433,40 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
 
     let show_progress = !opts.quiet && io::stderr().is_terminal();
     let wall = Instant::now();
-    let mut observer = RunObserver {
-        log: log.as_mut().map(|(_, l)| l),
-        log_error: None,
-        progress: show_progress.then(|| Progress::new(p.scenario.duration_s)),
-        interrupt: &interrupt,
-        periods: 0,
-        boundary_pending: false,
-        state_every: opts.pwm_detail.then_some(p.state_every),
-        duration_s: p.scenario.duration_s,
-        f_pwm_hz: p.scenario.valve.pwm_frequency_hz,
-    };
-    let result = p.sim.run(&mut observer);
+    let log_failed = AtomicBool::new(false);
+    let (result, log_error) = std::thread::scope(|scope| {
+        let (tx, writer) = match log.as_mut() {
+            Some((_, l)) => {
+                let (tx, rx) = sync_channel(LOG_QUEUE);
+                let failed = &log_failed;
+                (Some(tx), Some(scope.spawn(move || write_log_items(l, &rx, failed))))
+            }
+            None => (None, None),
+        };
+        let mut observer = RunObserver {
+            log: tx,
+            log_failed: &log_failed,
+            progress: show_progress.then(|| Progress::new(p.scenario.duration_s)),
+            interrupt: &interrupt,
+            periods: 0,
+            boundary_pending: false,
+            state_every: opts.pwm_detail.then_some(p.state_every),
+            duration_s: p.scenario.duration_s,
+            f_pwm_hz: p.scenario.valve.pwm_frequency_hz,
+        };
+        let result = p.sim.run(&mut observer);
+        if let Some(bar) = &mut observer.progress {
+            bar.clear();
+        }
+        // Closes the queue: the writer drains it and ends.
+        drop(observer);
+        let log_error = writer.and_then(|w| match w.join() {
+            Ok(e) => e.map(|e| mcap_log::describe(&e)),
+            Err(_) => Some("the log writer thread panicked".to_owned()),
+        });
+        (result, log_error)
+    });
     let wall_s = wall.elapsed().as_secs_f64();
-    if let Some(bar) = &mut observer.progress {
-        bar.clear();
-    }
-    let log_error = observer.log_error.take().map(|e| mcap_log::describe(&e));
-    drop(observer);
     let (summary, outcome) = conclude(result, log_error, &p.sim, wall_s);
 
     // Finish the log: a closing event, the summary metadata, the summary section.
@@ -516,6 +564,64 @@ mod tests {
         // 2024-02-29T12:34:56.789Z (a leap day).
         let t = UNIX_EPOCH + Duration::from_millis(1_709_210_096_789);
         assert_eq!(utc(t), "2024-02-29T12:34:56.789Z");
+    }
+
+    /// A seekable writer that fails once `room` bytes have been written (a disk filling up).
+    struct FillsUp {
+        inner: io::Cursor<Vec<u8>>,
+        room: u64,
+    }
+
+    impl Write for FillsUp {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            if self.inner.position() + buf.len() as u64 > self.room {
+                return Err(io::Error::new(io::ErrorKind::StorageFull, "no space left (test)"));
+            }
+            self.inner.write(buf)
+        }
+
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl io::Seek for FillsUp {
+        fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+            self.inner.seek(pos)
+        }
+    }
+
+    /// A log that can no longer be written stops the writer thread at its first failing
+    /// write, raises the flag the simulation polls, and reports the error; the simulation
+    /// side's sends then fail instead of blocking.
+    #[test]
+    fn a_write_error_stops_the_log_writer_and_is_reported() {
+        let start = LogStart { metadata: BTreeMap::new(), scenario_json: "{}", start_unix_ns: 0, source: "test" };
+        let out = FillsUp { inner: io::Cursor::new(Vec::new()), room: 200_000 };
+        let mut log = McapLog::with_writer(out, &start).expect("the header fits");
+        let failed = AtomicBool::new(false);
+        let (tx, rx) = sync_channel(LOG_QUEUE);
+        let (error, sent) = std::thread::scope(|scope| {
+            let (l, f) = (&mut log, &failed);
+            let writer = scope.spawn(move || write_log_items(l, &rx, f));
+            let mut sent = 0_u64;
+            while sent < 2_000_000 {
+                let mut sample = Sample::default();
+                sample.time_ns = sent * 5_000_000;
+                sample.time_s = sample.time_ns as f64 * 1e-9;
+                sample.tank.pressure_pa = 5e5 - sent as f64;
+                if tx.send(LogItem::Sample { sample, state: true }).is_err() {
+                    break;
+                }
+                sent += 1;
+            }
+            drop(tx);
+            (writer.join().expect("writer"), sent)
+        });
+        let error = error.expect("a write error");
+        assert!(mcap_log::describe(&error).contains("no space left (test)"), "{}", mcap_log::describe(&error));
+        assert!(failed.load(Ordering::SeqCst));
+        assert!(sent < 2_000_000, "the sends stopped once the writer had gone");
     }
 
     #[test]
