@@ -303,6 +303,27 @@ fn coinciding_pwm_edges_are_recorded_once() {
     }
 }
 
+/// Recording every PWM edge stops each channel at the other channels' edges too (extra
+/// interval ends, restarts); without it each channel runs through its own edge only. The
+/// two segmentations agree to the tolerance: here four channels at different thrusts, so
+/// that the edges do not coincide.
+#[test]
+fn recording_pwm_edges_changes_results_only_within_the_tolerance() {
+    let mut sc = Scenario::paper();
+    sc.duration_s = 3.0;
+    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: [0.3e-3, 0.5e-3, 0.8e-3, 1.1e-3] }];
+    let (plain, _) = run(&sc);
+    sc.recorder.pwm_edges = true;
+    let (edges, samples) = run(&sc);
+    assert!(samples.len() > 4 * 600, "edges recorded: {}", samples.len());
+    assert!(edges.steps > plain.steps, "{} vs {} steps", edges.steps, plain.steps);
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    let di = rel(edges.total_impulse_n_s, plain.total_impulse_n_s);
+    let dm = rel(edges.propellant_expelled_kg, plain.propellant_expelled_kg);
+    println!("pwm edges recorded: impulse {di:.2e}, expelled {dm:.2e} relative");
+    assert!(di < 1e-5 && dm < 1e-5, "impulse {di:e}, expelled {dm:e}");
+}
+
 /// Regression: an invalid spacecraft mass used to read "must be invalid spacecraft mass".
 #[test]
 fn invalid_spacecraft_mass_names_the_allowed_range() {
