@@ -201,6 +201,10 @@ pub struct SaturatedVapour {
     density_slope_below_knee: f64,
     /// `phi2(p_k)`, Pa/K.
     density_at_knee: f64,
+    /// `1 / density_slope_below_knee`, K.
+    inverse_density_slope_below_knee: f64,
+    /// `1 / alpha2`, K.
+    inverse_alpha2: f64,
 }
 
 impl SaturatedVapour {
@@ -222,10 +226,13 @@ impl SaturatedVapour {
             flow_slope_below_knee: 0.0,
             density_slope_below_knee: 0.0,
             density_at_knee: 0.0,
+            inverse_density_slope_below_knee: 0.0,
+            inverse_alpha2: 1.0 / lin.alpha2,
         };
         s.flow_slope_below_knee = s.flow_term_above_knee(knee_pa) / knee_pa;
         s.density_at_knee = s.density_term_above_knee(knee_pa);
         s.density_slope_below_knee = s.density_at_knee / knee_pa;
+        s.inverse_density_slope_below_knee = knee_pa / s.density_at_knee;
         s
     }
 
@@ -275,9 +282,16 @@ impl SaturatedVapour {
     /// mode above the knee this is `T_sat(p)`.
     #[inline]
     pub fn flow_temperature_k(&self, p_pa: f64) -> f64 {
-        let p = p_pa.max(self.knee_pa * 1e-9);
-        let r = p / self.flow_term(p);
+        let r = self.flow_temperature_sqrt(p_pa);
         r * r
+    }
+
+    /// `sqrt(T)` of [`Self::flow_temperature_k`], K^1/2: `p / phi1(p)` itself (no square
+    /// root needed).
+    #[inline]
+    pub fn flow_temperature_sqrt(&self, p_pa: f64) -> f64 {
+        let p = p_pa.max(self.knee_pa * 1e-9);
+        p / self.flow_term(p)
     }
 
     /// The density term `p / T`, Pa/K (eq. (19)/(20) relation), for `p_pa >= 0`.
@@ -297,11 +311,11 @@ impl SaturatedVapour {
             return 0.0;
         }
         if y_pa_k <= self.density_at_knee {
-            return y_pa_k / self.density_slope_below_knee;
+            return y_pa_k * self.inverse_density_slope_below_knee;
         }
         match self.pressure_model {
             // Eq. (20): p = (m R_s / V - beta2) / alpha2.
-            VapourModel::Linearized => (y_pa_k - self.lin.beta2) / self.lin.alpha2,
+            VapourModel::Linearized => (y_pa_k - self.lin.beta2) * self.inverse_alpha2,
             VapourModel::Antoine => self.invert_antoine_density(y_pa_k),
         }
     }

@@ -85,6 +85,8 @@ const FAC_MIN: f64 = 0.2;
 const FAC_MAX: f64 = 10.0;
 /// Initial (and after [`Dopri5::reset`]) memory of the PI controller (DOPRI5 `FACOLD`).
 const FACOLD_INIT: f64 = 1e-4;
+/// Floor of that memory (DOPRI5: `FACOLD = MAX(ERR, 1.0D-4)`).
+const FACOLD_MIN: f64 = 1e-4;
 /// A last step up to this factor longer than the proposal is taken rather than leaving
 /// a sliver (DOPRI5).
 const STRETCH: f64 = 1.01;
@@ -181,6 +183,8 @@ pub struct Dopri5<const N: usize> {
     /// The proposal after the first accepted step of the last call.
     first_step_s: Option<f64>,
     facold: f64,
+    /// `facold^BETA`, kept so that a step costs one `ln` and two `exp` instead of two `powf`.
+    facold_beta: f64,
     fsal: Option<Fsal<N>>,
 }
 
@@ -188,7 +192,15 @@ impl<const N: usize> Dopri5<N> {
     /// A fresh integrator with tolerances `tol`.
     #[must_use]
     pub fn new(tol: Tolerances<N>) -> Self {
-        Self { tol, stats: Stats::default(), h_next_s: None, first_step_s: None, facold: FACOLD_INIT, fsal: None }
+        Self {
+            tol,
+            stats: Stats::default(),
+            h_next_s: None,
+            first_step_s: None,
+            facold: FACOLD_INIT,
+            facold_beta: FACOLD_INIT.powf(BETA),
+            fsal: None,
+        }
     }
 
     /// Forgets the step-size proposal, the controller memory and the FSAL derivative
@@ -196,6 +208,7 @@ impl<const N: usize> Dopri5<N> {
     pub fn reset(&mut self) {
         self.h_next_s = None;
         self.facold = FACOLD_INIT;
+        self.facold_beta = FACOLD_INIT.powf(BETA);
         self.fsal = None;
     }
 
@@ -425,8 +438,10 @@ impl<const N: usize> Dopri5<N> {
             let e = se.rms;
             if e <= 1.0 {
                 // Accepted (a NaN error compares false and is rejected below).
-                let fac11 = e.powf(EXPO1);
-                let fac = (fac11 / self.facold.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                // err^EXPO1 and (next step's) max(err, 1e-4)^BETA from one logarithm.
+                let ln_e = e.ln();
+                let fac11 = (EXPO1 * ln_e).exp();
+                let fac = (fac11 / self.facold_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
                 let mut h_new = h_try / fac;
                 if self.first_step_s.is_none() && !last {
                     // The controller's proposal after the first step (a landing step is cut
@@ -436,7 +451,8 @@ impl<const N: usize> Dopri5<N> {
                 if rejected {
                     h_new = h_new.min(h_try);
                 }
-                self.facold = e.max(1e-4);
+                self.facold = e.max(FACOLD_MIN);
+                self.facold_beta = (BETA * ln_e.max(FACOLD_MIN.ln())).exp();
                 rejected = false;
                 self.stats.accepted_steps += 1;
                 let mut stopped = None;

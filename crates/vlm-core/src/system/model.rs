@@ -617,21 +617,41 @@ pub struct CurrentReference {
     pub resistance_ohm: f64,
     /// Inductance `L(x_a)`, H (eq. (27) at the position at `t_a`).
     pub inductance_h: f64,
+    /// `V / R_c`, A (derived).
+    i_inf_a: f64,
+    /// `1 / L(x_a)`, 1/H (derived, as the valve model computes it).
+    inverse_inductance_1_h: f64,
+    /// `R_c / L(x_a)`, 1/s (derived).
+    decay_rate_1_s: f64,
 }
 
 impl CurrentReference {
     /// No reference: `i_ref = 0`, the integration variable is the current itself.
-    pub const NONE: Self = Self { t_a_s: 0.0, i_a_a: 0.0, voltage_v: 0.0, resistance_ohm: 0.0, inductance_h: 1.0 };
+    pub const NONE: Self = Self {
+        t_a_s: 0.0,
+        i_a_a: 0.0,
+        voltage_v: 0.0,
+        resistance_ohm: 0.0,
+        inductance_h: 1.0,
+        i_inf_a: 0.0,
+        inverse_inductance_1_h: 1.0,
+        decay_rate_1_s: 0.0,
+    };
 
     /// The reference through the channel state `y` (physical coordinates) at `t_a_s`.
     #[inline]
     pub fn new(valve: &Valve, t_a_s: f64, y: &ChannelVector, voltage_v: f64) -> Self {
+        let resistance_ohm = valve.params().coil_resistance_ohm;
+        let (inductance_h, _, inverse_inductance_1_h) = valve.inductance_terms(y[channel::POSITION]);
         Self {
             t_a_s,
             i_a_a: y[channel::CURRENT],
             voltage_v,
-            resistance_ohm: valve.params().coil_resistance_ohm,
-            inductance_h: valve.inductance_h(y[channel::POSITION]).0,
+            resistance_ohm,
+            inductance_h,
+            i_inf_a: voltage_v / resistance_ohm,
+            inverse_inductance_1_h,
+            decay_rate_1_s: resistance_ohm * inverse_inductance_1_h,
         }
     }
 
@@ -641,19 +661,18 @@ impl CurrentReference {
         if self.resistance_ohm == 0.0 || t_s == self.t_a_s {
             return self.i_a_a;
         }
-        let i_inf = self.voltage_v / self.resistance_ohm;
         // `exp`, not `exp_m1`: the absolute rounding error is an ulp of `V / R_c` either way
         // (1e-16 A), and `exp` costs a quarter as much (the profile of the attitude phase
         // had `exp_m1` at a quarter of the run time).
-        let decay = (-(t_s - self.t_a_s) * self.resistance_ohm / self.inductance_h).exp();
-        i_inf + (self.i_a_a - i_inf) * decay
+        let decay = (-(t_s - self.t_a_s) * self.decay_rate_1_s).exp();
+        self.i_inf_a + (self.i_a_a - self.i_inf_a) * decay
     }
 
     /// `i_ref'` where the reference is `i_ref`, A/s: eq. (28) with `x' = 0` at `L(x_a)`,
     /// written as the valve model writes it, so that the seated deviation rate is exactly 0.
     #[inline]
     pub fn rate_a_s(&self, i_ref_a: f64) -> f64 {
-        (self.voltage_v - i_ref_a * self.resistance_ohm) / self.inductance_h
+        (self.voltage_v - i_ref_a * self.resistance_ohm) * self.inverse_inductance_1_h
     }
 
     /// The integration vector (current replaced by its deviation) of the physical `y` at `t_s`.

@@ -208,6 +208,8 @@ pub struct Thruster {
     params: ThrusterParams,
     vapour: SaturatedVapour,
     nozzle: Nozzle,
+    /// `1 / rho_l`, m^3/kg.
+    inverse_liquid_density_m3_kg: f64,
 }
 
 impl Thruster {
@@ -225,7 +227,8 @@ impl Thruster {
     pub fn new_unchecked(params: ThrusterParams) -> Self {
         let vapour = params.saturated_vapour();
         let nozzle = Nozzle::new(&params);
-        Self { params, vapour, nozzle }
+        let inverse_liquid_density_m3_kg = 1.0 / params.liquid_density_kg_m3;
+        Self { params, vapour, nozzle, inverse_liquid_density_m3_kg }
     }
 
     /// The parameters.
@@ -246,7 +249,7 @@ impl Thruster {
     /// Vapour volume `V = V_tot - m_l / rho_l`, m^3.
     #[inline]
     pub fn vapour_volume_m3(&self, s: &ChamberState) -> f64 {
-        self.params.chamber_volume_m3 - s.liquid_mass_kg / self.params.liquid_density_kg_m3
+        self.params.chamber_volume_m3 - s.liquid_mass_kg * self.inverse_liquid_density_m3_kg
     }
 
     /// Total propellant in the chamber, kg (liquid + vapour).

@@ -179,8 +179,9 @@ impl Nozzle {
         if p1 <= 0.0 {
             return NozzleOutput::default();
         }
-        let t1 = vapour.flow_temperature_k(p1);
-        let ve = self.velocity_coefficient * t1.sqrt();
+        let sqrt_t1 = vapour.flow_temperature_sqrt(p1);
+        let t1 = sqrt_t1 * sqrt_t1;
+        let ve = self.velocity_coefficient * sqrt_t1;
         let pe = self.exit_pressure_ratio * p1;
         NozzleOutput {
             mass_flow_kg_s: mass_flow,

@@ -220,6 +220,12 @@ pub struct Valve {
     gap_width_m: f64,
     /// `x0`, m (negative: the spring is compressed at the seat).
     spring_rest_m: f64,
+    /// `1 / (N^2 mu_0 A_sol a)`, 1/(H m).
+    inverse_inductance_numerator: f64,
+    /// `1 / (12 mu L_p)`, 1/(Pa s m) (eq. (30) in steady state).
+    plate_conductance: f64,
+    /// `rho / A_in`, kg/m^5 (the inlet momentum term of (32): `rho Q^2 / A_in`).
+    inlet_momentum_kg_m5: f64,
 }
 
 impl Valve {
@@ -239,11 +245,14 @@ impl Valve {
         Self {
             params: p,
             inductance_numerator: p.turns * p.turns * MU_0_H_M * a_sol * p.iron_strip_length_m,
+            inverse_inductance_numerator: 1.0 / (p.turns * p.turns * MU_0_H_M * a_sol * p.iron_strip_length_m),
             side_gap_term_m2: p.solenoid_diameter_m * p.side_air_gap_m / 4.0,
             inlet_area_m2: std::f64::consts::PI * p.inlet_diameter_m.powi(2) / 4.0,
             seat_area_m2: std::f64::consts::PI * p.seat_diameter_m.powi(2) / 4.0,
             gap_width_m: std::f64::consts::PI * p.seat_diameter_m,
             spring_rest_m: -p.preload_force_n / p.spring_stiffness_n_m,
+            plate_conductance: 1.0 / (12.0 * p.viscosity_pa_s * p.plate_length_m),
+            inlet_momentum_kg_m5: p.liquid_density_kg_m3 / (std::f64::consts::PI * p.inlet_diameter_m.powi(2) / 4.0),
         }
     }
 
@@ -271,10 +280,19 @@ impl Valve {
     /// its derivative `dL/dx`, H/m.
     #[inline]
     pub fn inductance_h(&self, x_m: f64) -> (f64, f64) {
+        let (l, dl, _) = self.inductance_terms(x_m);
+        (l, dl)
+    }
+
+    /// Eq. (27) as [`Self::inductance_h`], with `1 / L(x)`, 1/H: `(L, dL/dx, 1/L)`, from one
+    /// division (the right-hand side needs all three).
+    #[inline]
+    pub fn inductance_terms(&self, x_m: f64) -> (f64, f64, f64) {
         let a = self.params.iron_strip_length_m;
         let den = a * (self.params.initial_air_gap_m - x_m) + self.side_gap_term_m2;
-        let l = self.inductance_numerator / den;
-        (l, l * a / den)
+        let inv_den = 1.0 / den;
+        let l = self.inductance_numerator * inv_den;
+        (l, l * a * inv_den, den * self.inverse_inductance_numerator)
     }
 
     /// Eq. (29): magnetic force `dL/dx i^2 / 2`, N.
@@ -305,7 +323,7 @@ impl Valve {
     #[inline]
     pub fn quasi_steady_velocity_m_s(&self, x_m: f64, dp_pa: f64) -> f64 {
         let h = self.gap_height_m(x_m);
-        dp_pa * h * h / (12.0 * self.params.viscosity_pa_s * self.params.plate_length_m)
+        dp_pa * h * h * self.plate_conductance
     }
 
     /// Eqs. (32)-(33): the fluid force on the plunger less the outlet pressure force, N:
@@ -313,9 +331,9 @@ impl Valve {
     /// `u_in = Q / A_in`.
     #[inline]
     pub fn fluid_force_n(&self, inputs: &ValveInputs, volume_flow_m3_s: f64) -> f64 {
-        let u_in = volume_flow_m3_s / self.inlet_area_m2;
+        // rho u_in^2 A_in = rho Q^2 / A_in.
         (inputs.inlet_pressure_pa - inputs.outlet_pressure_pa) * self.seat_area_m2
-            + self.params.liquid_density_kg_m3 * u_in * u_in * self.inlet_area_m2
+            + self.inlet_momentum_kg_m5 * volume_flow_m3_s * volume_flow_m3_s
     }
 
     /// Spring force `-k (x - x0)`, N.
@@ -397,12 +415,12 @@ impl Valve {
         // Eq. (30) quasi-steady, eq. (31).
         let u = self.quasi_steady_velocity_m_s(x, dp);
         let q = u * self.outlet_area_m2(x);
-        let (l, dl) = self.inductance_h(x);
+        let (l, dl, inv_l) = self.inductance_terms(x);
         let f_mag = 0.5 * dl * i * i;
         let f_fluid = self.fluid_force_n(inputs, q);
         // Eq. (33) with M x'' neglected: v = F / c (given by the caller, per mode).
         // Eq. (28).
-        let di = (inputs.voltage_v - i * (p.coil_resistance_ohm + v * dl)) / l;
+        let di = (inputs.voltage_v - i * (p.coil_resistance_ohm + v * dl)) * inv_l;
         ValveRates {
             velocity_m_s: v,
             d_current_a_s: di,
