@@ -11,8 +11,8 @@ use std::fs;
 use std::io::{self, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use mcap::McapError;
@@ -88,7 +88,10 @@ impl Drop for TempFile {
 }
 
 /// What the simulation thread hands the log writer.
-#[allow(clippy::large_enum_variant, reason = "nearly every item is a sample: boxing would allocate per sample")]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "nearly every item is a sample: boxing would allocate per sample"
+)]
 enum LogItem {
     /// A sample; with `state`, the state topics are written too (else only the valves).
     Sample { sample: Sample, state: bool },
@@ -596,7 +599,8 @@ mod tests {
     /// side's sends then fail instead of blocking.
     #[test]
     fn a_write_error_stops_the_log_writer_and_is_reported() {
-        let start = LogStart { metadata: BTreeMap::new(), scenario_json: "{}", start_unix_ns: 0, source: "test" };
+        let start =
+            LogStart { metadata: BTreeMap::new(), scenario_json: "{}", start_unix_ns: 0, source: "test" };
         let out = FillsUp { inner: io::Cursor::new(Vec::new()), room: 200_000 };
         let mut log = McapLog::with_writer(out, &start).expect("the header fits");
         let failed = AtomicBool::new(false);
@@ -619,7 +623,11 @@ mod tests {
             (writer.join().expect("writer"), sent)
         });
         let error = error.expect("a write error");
-        assert!(mcap_log::describe(&error).contains("no space left (test)"), "{}", mcap_log::describe(&error));
+        assert!(
+            mcap_log::describe(&error).contains("no space left (test)"),
+            "{}",
+            mcap_log::describe(&error)
+        );
         assert!(failed.load(Ordering::SeqCst));
         assert!(sent < 2_000_000, "the sends stopped once the writer had gone");
     }

@@ -16,7 +16,9 @@ fn main() {
     }
     rtols.sort_by(f64::total_cmp);
     let mut reference: Option<(f64, f64)> = None;
-    println!("rtol      wall_s   rtf      total_impulse_n_s      expelled_kg            d_impulse  d_expelled  steps");
+    println!(
+        "rtol      wall_s   rtf      total_impulse_n_s      expelled_kg            d_impulse  d_expelled  steps"
+    );
     for rtol in rtols {
         let mut sc = Scenario::paper();
         sc.duration_s = duration;

@@ -2,8 +2,8 @@
 //! `cargo run --release -p vlm-core --example phase_cost -- [duration_s] [method] [rtol]`.
 use std::time::Instant;
 use vlm_core::scenario::Scenario;
-use vlm_core::system::simulation::Discard;
 use vlm_core::system::Simulation;
+use vlm_core::system::simulation::Discard;
 
 fn main() {
     let mut sc = Scenario::paper();

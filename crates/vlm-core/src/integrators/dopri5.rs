@@ -182,8 +182,9 @@ pub struct Dopri5<const N: usize> {
     h_next_s: Option<f64>,
     /// The proposal after the first accepted step of the last call.
     first_step_s: Option<f64>,
-    facold: f64,
-    /// `facold^BETA`, kept so that a step costs one `ln` and two `exp` instead of two `powf`.
+    /// `facold^BETA`, the PI controller's memory of the last accepted error
+    /// (`facold = max(err, 1e-4)`, DOPRI5), kept raised to its power so that a step costs
+    /// one `ln` and two `exp` instead of two `powf`.
     facold_beta: f64,
     fsal: Option<Fsal<N>>,
 }
@@ -197,7 +198,6 @@ impl<const N: usize> Dopri5<N> {
             stats: Stats::default(),
             h_next_s: None,
             first_step_s: None,
-            facold: FACOLD_INIT,
             facold_beta: FACOLD_INIT.powf(BETA),
             fsal: None,
         }
@@ -207,7 +207,6 @@ impl<const N: usize> Dopri5<N> {
     /// (after a discontinuity of the right-hand side). The counters are kept.
     pub fn reset(&mut self) {
         self.h_next_s = None;
-        self.facold = FACOLD_INIT;
         self.facold_beta = FACOLD_INIT.powf(BETA);
         self.fsal = None;
     }
@@ -451,7 +450,6 @@ impl<const N: usize> Dopri5<N> {
                 if rejected {
                     h_new = h_new.min(h_try);
                 }
-                self.facold = e.max(FACOLD_MIN);
                 self.facold_beta = (BETA * ln_e.max(FACOLD_MIN.ln())).exp();
                 rejected = false;
                 self.stats.accepted_steps += 1;

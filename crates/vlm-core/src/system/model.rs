@@ -615,26 +615,25 @@ pub struct CurrentReference {
     pub voltage_v: f64,
     /// Coil resistance `R_c`, Ohm.
     pub resistance_ohm: f64,
-    /// Inductance `L(x_a)`, H (eq. (27) at the position at `t_a`).
-    pub inductance_h: f64,
+    /// `1 / L(x_a)`, 1/H (eq. (27) at the position at `t_a`, as the valve model computes
+    /// it).
+    pub inverse_inductance_1_h: f64,
     /// `V / R_c`, A (derived).
     i_inf_a: f64,
-    /// `1 / L(x_a)`, 1/H (derived, as the valve model computes it).
-    inverse_inductance_1_h: f64,
     /// `R_c / L(x_a)`, 1/s (derived).
     decay_rate_1_s: f64,
 }
 
 impl CurrentReference {
-    /// No reference: `i_ref = 0`, the integration variable is the current itself.
+    /// No reference: `i_ref = 0` and `i_ref' = 0`, the integration variable is the current
+    /// itself.
     pub const NONE: Self = Self {
         t_a_s: 0.0,
         i_a_a: 0.0,
         voltage_v: 0.0,
         resistance_ohm: 0.0,
-        inductance_h: 1.0,
+        inverse_inductance_1_h: 0.0,
         i_inf_a: 0.0,
-        inverse_inductance_1_h: 1.0,
         decay_rate_1_s: 0.0,
     };
 
@@ -642,15 +641,14 @@ impl CurrentReference {
     #[inline]
     pub fn new(valve: &Valve, t_a_s: f64, y: &ChannelVector, voltage_v: f64) -> Self {
         let resistance_ohm = valve.params().coil_resistance_ohm;
-        let (inductance_h, _, inverse_inductance_1_h) = valve.inductance_terms(y[channel::POSITION]);
+        let (_, _, inverse_inductance_1_h) = valve.inductance_terms(y[channel::POSITION]);
         Self {
             t_a_s,
             i_a_a: y[channel::CURRENT],
             voltage_v,
             resistance_ohm,
-            inductance_h,
-            i_inf_a: voltage_v / resistance_ohm,
             inverse_inductance_1_h,
+            i_inf_a: voltage_v / resistance_ohm,
             decay_rate_1_s: resistance_ohm * inverse_inductance_1_h,
         }
     }
@@ -658,7 +656,7 @@ impl CurrentReference {
     /// `i_ref(t)`, A. Exactly `i_a` at `t_a`.
     #[inline]
     pub fn current_a(&self, t_s: f64) -> f64 {
-        if self.resistance_ohm == 0.0 || t_s == self.t_a_s {
+        if t_s == self.t_a_s {
             return self.i_a_a;
         }
         // `exp`, not `exp_m1`: the absolute rounding error is an ulp of `V / R_c` either way
@@ -739,9 +737,7 @@ impl OdeSystem<CH_STATES> for ChannelHeld<'_> {
             dzdt,
             None,
         );
-        if self.current.resistance_ohm != 0.0 {
-            dzdt[channel::CURRENT] -= self.current.rate_a_s(i_ref);
-        }
+        dzdt[channel::CURRENT] -= self.current.rate_a_s(i_ref);
     }
 }
 

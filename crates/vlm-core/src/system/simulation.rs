@@ -29,8 +29,8 @@ use serde::Serialize;
 use thiserror::Error;
 
 use super::model::{
-    self, CH_STATES, CHANNELS, ChannelHeld, ChannelVector, CurrentReference, EXPELLED, IMPULSE, Model, Sample, State, TANK_LIQUID,
-    ch,
+    self, CH_STATES, CHANNELS, ChannelHeld, ChannelVector, CurrentReference, EXPELLED, IMPULSE, Model,
+    Sample, State, TANK_LIQUID, ch,
 };
 use crate::attitude::{EulerZyx, RigidBody, quaternion};
 use crate::control::ThrustPi;
@@ -215,9 +215,9 @@ fn crossed<const M: usize>(g0: &[f64; M], g1: &[f64; M]) -> bool {
 
 /// Locates the earliest sign change of the event functions inside an accepted step, on
 /// the step's dense output (order 4 for DOPRI5, 2 for the Rosenbrock method): each function
-/// that changed sign is solved by [`roots::regula_falsi`] (Anderson-Bjorck) to a bracket of `1e-13 s + 1e-15 t`.
-/// Returns the earliest time just after a change (so that the state there has the new
-/// sign) and the interpolated state.
+/// that changed sign is solved by [`roots::regula_falsi`] (Anderson-Bjorck) to a bracket
+/// of `1e-13 s + 1e-15 t`. Returns the earliest time just after a change (so that the
+/// state there has the new sign) and the interpolated state.
 fn locate<const N: usize, const M: usize, D: DenseOutput<N>>(
     step: &D,
     g_start: &[f64; M],
@@ -378,10 +378,22 @@ enum SegmentStart {
     Split,
 }
 
+impl SegmentStart {
+    /// Its slot in the step-size memory (none for a split: the step continues).
+    fn memory_slot(self) -> Option<usize> {
+        match self {
+            Self::Period => Some(0),
+            Self::FallingEdge => Some(1),
+            Self::Split => None,
+        }
+    }
+}
+
 /// Slots of the step-size memory: period start, falling edge, and an event into each
-/// plunger mode.
+/// plunger mode ([`event_slot`]).
 const STEP_MEMORY_SLOTS: usize = 5;
 
+/// The step-size memory's slot of a segment that starts at an event into `mode`.
 fn event_slot(mode: PlungerMode) -> usize {
     match mode {
         PlungerMode::Seated => 2,
@@ -781,7 +793,12 @@ impl Simulation {
         Ok(())
     }
 
-    fn integrate_period(&mut self, t0: f64, t1: f64, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+    fn integrate_period(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        observer: &mut dyn Observer,
+    ) -> Result<(), SimulationError> {
         let period_s = 1.0 / self.f_pwm_hz;
         let supply = self.scenario.valve.supply_voltage_v;
         let mut voltage = [0.0; CHANNELS];
@@ -794,6 +811,8 @@ impl Simulation {
             let te = t0 + self.duty[c] * period_s;
             edges[c] = (if self.duty[c] > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
         }
+        // Each channel's own falling edge (infinite: none this period).
+        let falls: [f64; CHANNELS] = std::array::from_fn(|c| edges[c].0);
         edges.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The channels interact within a period only through the tank pressure, which
         // changes by ~1e-5 relative per period: each channel is integrated on its own
@@ -811,37 +830,66 @@ impl Simulation {
         for st in &mut self.steppers {
             st.discontinuity();
         }
-        if !self.scenario.recorder.pwm_edges {
+        if self.scenario.recorder.pwm_edges {
+            self.integrate_channels_lockstep(t0, t1, &edges, voltage, &tank, &mut yc, m_tank0, observer)?;
+        } else {
             // Nothing is read between the period's ends: each channel runs through its own
             // falling edge only, never split at another channel's.
             for c in 0..CHANNELS {
-                let te = edges.iter().find(|(_, c2)| *c2 == c).map_or(f64::INFINITY, |e| e.0);
-                let mut segments = [(t0, t1, voltage[c]), (t1, t1, 0.0)];
+                let te = falls[c];
                 if te.is_finite() {
-                    segments = [(t0, te, supply), (te, t1, 0.0)];
-                }
-                for (start, (ta, tb, v)) in [SegmentStart::Period, SegmentStart::FallingEdge].into_iter().zip(segments) {
-                    if tb > ta {
-                        self.integrate_channel(c, start, ta, tb, v, &tank, &mut yc[c]).map_err(|e| {
-                            SimulationError::from_integration(&e, |i| channel_component_name(c, i))
-                        })?;
-                    }
+                    self.integrate_channel_named(c, SegmentStart::Period, t0, te, supply, &tank, &mut yc[c])?;
+                    self.integrate_channel_named(
+                        c,
+                        SegmentStart::FallingEdge,
+                        te,
+                        t1,
+                        0.0,
+                        &tank,
+                        &mut yc[c],
+                    )?;
+                } else {
+                    self.integrate_channel_named(
+                        c,
+                        SegmentStart::Period,
+                        t0,
+                        t1,
+                        voltage[c],
+                        &tank,
+                        &mut yc[c],
+                    )?;
                 }
             }
-            self.sync_channels(&yc, m_tank0);
-            let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
-            self.tank_draw_rate_kg_s = drawn / (t1 - t0);
-            self.advance_attitude(t0, t1, &impulse0);
-            return Ok(());
         }
+        self.sync_channels(&yc, m_tank0);
+        let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
+        self.tank_draw_rate_kg_s = drawn / (t1 - t0);
+        self.advance_attitude(t0, t1, &impulse0);
+        Ok(())
+    }
+
+    /// The period with every channel stopped at every channel's falling edge, where the
+    /// recorder samples all four (`recorder.pwm_edges`).
+    #[allow(clippy::too_many_arguments)]
+    fn integrate_channels_lockstep(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        edges: &[(f64, usize); CHANNELS],
+        mut voltage: [f64; CHANNELS],
+        tank: &TankOverPeriod,
+        yc: &mut [ChannelVector; CHANNELS],
+        m_tank0: f64,
+        observer: &mut dyn Observer,
+    ) -> Result<(), SimulationError> {
         let mut ta = t0;
         let mut starts = [SegmentStart::Period; CHANNELS];
-        for (te, c) in edges {
+        for &(te, c) in edges {
             if !te.is_finite() {
                 break;
             }
-            self.integrate_channels(ta, te, &voltage, &mut starts, &tank, &mut yc)?;
-            self.sync_channels(&yc, m_tank0);
+            self.integrate_channels(ta, te, &voltage, &mut starts, tank, yc)?;
+            self.sync_channels(yc, m_tank0);
             ta = ta.max(te);
             voltage[c] = 0.0;
             starts[c] = SegmentStart::FallingEdge;
@@ -852,11 +900,7 @@ impl Simulation {
                 observer.sample(&self.sample);
             }
         }
-        self.integrate_channels(ta, t1, &voltage, &mut starts, &tank, &mut yc)?;
-        self.sync_channels(&yc, m_tank0);
-        let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
-        self.tank_draw_rate_kg_s = drawn / (t1 - t0);
-        self.advance_attitude(t0, t1, &impulse0);
+        self.integrate_channels(ta, t1, &voltage, &mut starts, tank, yc)?;
         Ok(())
     }
 
@@ -909,10 +953,28 @@ impl Simulation {
         }
         for c in 0..CHANNELS {
             let start = std::mem::replace(&mut starts[c], SegmentStart::Split);
-            self.integrate_channel(c, start, ta, tb, voltage[c], tank, &mut yc[c])
-                .map_err(|e| SimulationError::from_integration(&e, |i| channel_component_name(c, i)))?;
+            self.integrate_channel_named(c, start, ta, tb, voltage[c], tank, &mut yc[c])?;
         }
         Ok(())
+    }
+
+    /// [`Self::integrate_channel`] with a failure named after the channel's component.
+    #[allow(clippy::too_many_arguments)]
+    fn integrate_channel_named(
+        &mut self,
+        c: usize,
+        start: SegmentStart,
+        ta: f64,
+        tb: f64,
+        voltage_v: f64,
+        tank: &TankOverPeriod,
+        y: &mut ChannelVector,
+    ) -> Result<(), SimulationError> {
+        if tb <= ta {
+            return Ok(());
+        }
+        self.integrate_channel(c, start, ta, tb, voltage_v, tank, y)
+            .map_err(|e| SimulationError::from_integration(&e, |i| channel_component_name(c, i)))
     }
 
     /// One channel over `[ta, tb]`, stopping at every event (plunger lift-off and
@@ -942,24 +1004,24 @@ impl Simulation {
             tank_has_liquid: tank.has_liquid,
             current,
         };
+        // Without event location: from `t` to `tb` with the mode inferred at each evaluation.
+        let unlocated = |stepper: &mut Stepper<CH_STATES>, t: f64, y: &mut ChannelVector| {
+            let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
+            let mut z = cref.to_deviation(t, y);
+            stepper.advance(&held(None, cref), t, tb, &mut z)?;
+            *y = cref.to_physical(tb, &z);
+            project_onto_stops(model, y);
+            Ok::<(), IntegrationError>(())
+        };
         let stepper = &mut self.steppers[c];
         // A new reference changes the integration variable: the stored derivative is stale.
         stepper.discontinuity();
         if !stepper.locates_events() {
-            let cref = CurrentReference::new(&model.valve, ta, y, voltage_v);
-            let mut z = cref.to_deviation(ta, y);
-            stepper.advance(&held(None, cref), ta, tb, &mut z)?;
-            *y = cref.to_physical(tb, &z);
-            project_onto_stops(model, y);
-            return Ok(());
+            return unlocated(stepper, ta, y);
         }
         let mut t = ta;
         let mut mode = classify(&held(None, CurrentReference::NONE), t, y);
-        let mut slot = match start {
-            SegmentStart::Period => Some(0),
-            SegmentStart::FallingEdge => Some(1),
-            SegmentStart::Split => None,
-        };
+        let mut slot = start.memory_slot();
         // Bound the number of events in one segment: a chattering contact must not stall.
         for _ in 0..1000 {
             if let Some(h) = slot.and_then(|k| self.step_memory[c][k]) {
@@ -989,11 +1051,7 @@ impl Simulation {
             slot = Some(event_slot(mode));
         }
         // Too many events: finish the segment with the mode inferred at each evaluation.
-        let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
-        let mut z = cref.to_deviation(t, y);
-        stepper.advance(&held(None, cref), t, tb, &mut z)?;
-        *y = cref.to_physical(tb, &z);
-        project_onto_stops(model, y);
+        unlocated(stepper, t, y)?;
         self.modes[c] = classify(&held(None, CurrentReference::NONE), tb, y);
         Ok(())
     }

@@ -242,17 +242,19 @@ impl Valve {
     /// Builds without validation.
     pub fn new_unchecked(p: ValveParams) -> Self {
         let a_sol = std::f64::consts::PI * p.solenoid_diameter_m.powi(2) / 4.0;
+        let inductance_numerator = p.turns * p.turns * MU_0_H_M * a_sol * p.iron_strip_length_m;
+        let inlet_area_m2 = std::f64::consts::PI * p.inlet_diameter_m.powi(2) / 4.0;
         Self {
             params: p,
-            inductance_numerator: p.turns * p.turns * MU_0_H_M * a_sol * p.iron_strip_length_m,
-            inverse_inductance_numerator: 1.0 / (p.turns * p.turns * MU_0_H_M * a_sol * p.iron_strip_length_m),
+            inductance_numerator,
+            inverse_inductance_numerator: 1.0 / inductance_numerator,
             side_gap_term_m2: p.solenoid_diameter_m * p.side_air_gap_m / 4.0,
-            inlet_area_m2: std::f64::consts::PI * p.inlet_diameter_m.powi(2) / 4.0,
+            inlet_area_m2,
             seat_area_m2: std::f64::consts::PI * p.seat_diameter_m.powi(2) / 4.0,
             gap_width_m: std::f64::consts::PI * p.seat_diameter_m,
             spring_rest_m: -p.preload_force_n / p.spring_stiffness_n_m,
             plate_conductance: 1.0 / (12.0 * p.viscosity_pa_s * p.plate_length_m),
-            inlet_momentum_kg_m5: p.liquid_density_kg_m3 / (std::f64::consts::PI * p.inlet_diameter_m.powi(2) / 4.0),
+            inlet_momentum_kg_m5: p.liquid_density_kg_m3 / inlet_area_m2,
         }
     }
 
