@@ -158,3 +158,33 @@ def test_command_line_quick_mode(tmp_path: Path) -> None:
     assert set(data["thruster"]["rank_correlation"]) == {"thrust", "specific_impulse"}
     assert data["scenario"]["name"] == "sensitivity"
     assert any("Table II" in line for line in lines)
+
+
+def test_saturation_exhaust_temperature_holds_the_mass_flow() -> None:
+    """With T_1 = T_sat(p1) in (2) and (5) (``thruster.exhaust_temperature = "saturation"``)
+    the thrust is mostly m3 v_e with v_e only weakly pressure-dependent, so holding the
+    thrust nearly holds the mass flow: the flow-term coefficients move the Isp far less than
+    with the flow-consistent temperature, where the loop holds the pressure instead. Either
+    way a larger beta1 lowers the Isp (validation.md section 5)."""
+    params = by_symbol(THRUSTER_PARAMETERS, "alpha1", "beta1")
+    isp_spread = {}
+    for choice in ("flow_consistent", "saturation"):
+        sc = reference_scenario(duration_s=3.0, exhaust_temperature=choice)
+        assert sc.get("thruster.exhaust_temperature") == choice
+        st = run_study("thruster", params, THRUSTER_OUTPUTS, scenario=sc)
+        assert st.failed == 0
+        assert np.max(np.abs(st.relative_change["thrust"])) < 2e-3, choice
+        assert st.correlation["specific_impulse"]["beta1"] < 0.0, choice
+        isp_spread[choice] = float(np.max(np.abs(st.relative_change["specific_impulse"])))
+    assert isp_spread["flow_consistent"] > 0.02
+    assert isp_spread["saturation"] < 0.25 * isp_spread["flow_consistent"], isp_spread
+
+
+def test_command_line_exhaust_temperature(tmp_path: Path) -> None:
+    args = ["--quick", "--duration", "1.0", "--exhaust-temperature", "saturation", "--out", str(tmp_path)]
+    assert sensitivity.main(args, echo=lambda _: None) == 0
+    assert "exhaust temperature `saturation`" in (tmp_path / "sensitivity.md").read_text()
+    data = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert data["scenario"]["thruster"]["exhaust_temperature"] == "saturation"
+    with pytest.raises(SystemExit):
+        sensitivity.main(["--exhaust-temperature", "hot", "--out", str(tmp_path)], echo=lambda _: None)

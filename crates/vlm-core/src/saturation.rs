@@ -294,6 +294,13 @@ impl SaturatedVapour {
         p / self.flow_term(p)
     }
 
+    /// The saturation temperature `T_sat(p)` of eq. (11), K, held at its knee value below
+    /// the knee pressure (where the ideal-gas continuation keeps the temperature constant).
+    #[inline]
+    pub fn saturation_temperature_k(&self, p_pa: f64) -> f64 {
+        self.antoine.temperature_k(p_pa.max(self.knee_pa))
+    }
+
     /// The density term `p / T`, Pa/K (eq. (19)/(20) relation), for `p_pa >= 0`.
     #[inline]
     pub fn density_term(&self, p_pa: f64) -> f64 {

@@ -1,11 +1,11 @@
 //! Nozzle (1)-(7), (15) against isentropic-flow tables and independent solutions.
 
-use vlm_core::saturation::VapourModel;
+use vlm_core::saturation::{LinearizationSource, VapourModel};
 use vlm_core::thruster::nozzle::{
     STANDARD_GRAVITY_M_S2, area_ratio, choked_flow_factor, pressure_ratio, supersonic_exit_mach,
     temperature_ratio,
 };
-use vlm_core::thruster::{Thruster, ThrusterParams};
+use vlm_core::thruster::{ExhaustTemperature, Thruster, ThrusterParams};
 
 /// NACA Report 1135 (Ames Research Staff, 1953), isentropic flow of a perfect gas with
 /// gamma = 1.4: (M, A/A*, p/p0, T/T0).
@@ -148,4 +148,80 @@ fn no_flow_and_no_thrust_from_an_empty_chamber() {
     let out = t.nozzle().evaluate(t.vapour(), 0.0);
     assert_eq!(out.mass_flow_kg_s, 0.0);
     assert_eq!(out.thrust_n, 0.0);
+}
+
+/// `exhaust_temperature = saturation`: eq. (15) for the flow, `T_sat(p1)` of (11) in (2) and
+/// (5), against the same relations written out by hand.
+#[test]
+fn saturation_exhaust_temperature_by_hand() {
+    let p =
+        ThrusterParams { exhaust_temperature: ExhaustTemperature::Saturation, ..ThrusterParams::default() };
+    let t = Thruster::new(p.clone()).expect("valid");
+    let lin = t.vapour().linearization();
+    let (g, r) = (p.gamma, p.gas_constant_j_kg_k);
+    let m = bisection_mach(p.area_ratio, g);
+    for p1 in [1.2e5, 3.0e5, 4.5e5] {
+        let out = t.nozzle().evaluate(t.vapour(), p1);
+        let t1 = 1810.94 / (10.27 - p1.log10()) + 28.67;
+        let te = t1 / (1.0 + 0.5 * (g - 1.0) * m * m);
+        let flow = 2e-9
+            * (lin.alpha1 * p1 + lin.beta1)
+            * (g / r * (2.0 / (g + 1.0)).powf((g + 1.0) / (g - 1.0))).sqrt();
+        let ve = m * (g * r * te).sqrt();
+        let pe = p1 * (1.0 + 0.5 * (g - 1.0) * m * m).powf(-g / (g - 1.0));
+        let f = flow * ve + pe * p.area_ratio * 2e-9;
+        assert!((out.chamber_temperature_k / t1 - 1.0).abs() < 1e-12, "p1 {p1}");
+        assert!((out.exit_temperature_k / te - 1.0).abs() < 1e-9, "p1 {p1}");
+        assert!((out.exit_velocity_m_s / ve - 1.0).abs() < 1e-9, "p1 {p1}");
+        assert!((out.thrust_n / f - 1.0).abs() < 1e-9, "p1 {p1}");
+    }
+}
+
+/// What the choice of `T_1` decides: with the flow-consistent temperature the thrust at a
+/// given pressure does not depend on beta1 (it is `C_F p1 A_t`); with `T_sat(p1)` it grows
+/// with the flow term. With the exact flow term (3) the two choices are the same nozzle.
+#[test]
+fn exhaust_temperature_choice_and_beta1() {
+    let thrust = |choice, beta1: f64, flow| {
+        let mut lin = *ThrusterParams::default().saturated_vapour().linearization();
+        lin.beta1 = beta1;
+        let t = Thruster::new(ThrusterParams {
+            exhaust_temperature: choice,
+            linearization: LinearizationSource::Explicit(lin),
+            nozzle_flow_model: flow,
+            ..ThrusterParams::default()
+        })
+        .expect("valid");
+        t.nozzle().evaluate(t.vapour(), 3.5e5).thrust_n
+    };
+    let (fc, sat) = (ExhaustTemperature::FlowConsistent, ExhaustTemperature::Saturation);
+    let lin = VapourModel::Linearized;
+    let (lo, hi) = (197.22, 1075.32);
+    assert!((thrust(fc, hi, lin) / thrust(fc, lo, lin) - 1.0).abs() < 1e-12);
+    // F = m3(alpha1 p + beta1) v_e(T_sat) + p_e A_e: the momentum term grows with the flow
+    // term, the pressure term does not.
+    let alpha1 = ThrusterParams::default().saturated_vapour().linearization().alpha1;
+    let flow_ratio = (alpha1 * 3.5e5 + hi) / (alpha1 * 3.5e5 + lo);
+    let ratio = thrust(sat, hi, lin) / thrust(sat, lo, lin);
+    assert!(ratio > 1.0 + 0.5 * (flow_ratio - 1.0) && ratio < flow_ratio, "{ratio} {flow_ratio}");
+    for beta1 in [lo, hi] {
+        let a = thrust(fc, beta1, VapourModel::Antoine);
+        let b = thrust(sat, beta1, VapourModel::Antoine);
+        assert!((a / b - 1.0).abs() < 1e-12, "{a} {b}");
+    }
+}
+
+/// Below the knee the saturation choice holds `T_sat` at its knee value: continuous there,
+/// and equal to the flow-consistent temperature of the ideal-gas continuation.
+#[test]
+fn saturation_exhaust_temperature_below_the_knee() {
+    let p =
+        ThrusterParams { exhaust_temperature: ExhaustTemperature::Saturation, ..ThrusterParams::default() };
+    let t = Thruster::new(p.clone()).expect("valid");
+    let knee = p.knee_pa();
+    let at = |p1: f64| t.nozzle().evaluate(t.vapour(), p1).chamber_temperature_k;
+    let t_knee = p.antoine.temperature_k(knee);
+    assert!((at(knee) / t_knee - 1.0).abs() < 1e-14);
+    assert!((at(0.5 * knee) / t_knee - 1.0).abs() < 1e-14);
+    assert!((at(knee * (1.0 + 1e-9)) / t_knee - 1.0).abs() < 1e-8);
 }

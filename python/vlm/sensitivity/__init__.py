@@ -33,7 +33,8 @@ The runs (our choice; the paper does not say which scenario it used), see
 Table I lists N = 31 turns and R_c = 1 kOhm; its two rows are swapped (Table III:
 N = 1000, R_c = 31 Ohm), so N and R_c vary by +-10 % around Table III's values.
 
-``python -m vlm.sensitivity [--out DIR] [--threads N] [--quick]`` prints Table II side by
+``python -m vlm.sensitivity [--out DIR] [--threads N] [--quick] [--exhaust-temperature
+saturation]`` prints Table II side by
 side with the paper's values and writes ``sensitivity.md`` and ``sensitivity.json``.
 """
 
@@ -180,12 +181,17 @@ QUICK_THRUSTER = ("alpha1", "beta1", "beta2")
 QUICK_VALVE = ("N", "R_c", "c")
 
 
-def reference_scenario(duration_s: float = 3.0, thrust_n: float = 1.0e-3) -> Scenario:
+def reference_scenario(
+    duration_s: float = 3.0, thrust_n: float = 1.0e-3, exhaust_temperature: str = "flow_consistent"
+) -> Scenario:
     """The reference run: every Table I parameter at its reference value.
 
     Channel 0 holds ``thrust_n`` under its closed valve loop for ``duration_s``; the other
     thrusters are off. The heater power is constant, the power that holds the chip at its
     initial temperature with the reference tau and K (see the module documentation).
+    ``exhaust_temperature`` is ``thruster.exhaust_temperature``: which chamber temperature
+    the exhaust velocity uses (``"flow_consistent"``, the default, or ``"saturation"``, the
+    paper's literal reading; docs/model.md section 2).
     """
     every = THRUSTER_PARAMETERS + VALVE_PARAMETERS
     refs: dict[str, Any] = {p.path: p.reference for p in every}
@@ -194,6 +200,7 @@ def reference_scenario(duration_s: float = 3.0, thrust_n: float = 1.0e-3) -> Sce
             "name": "sensitivity",
             "duration_s": duration_s,
             "commands": [{"kind": "thrust", "at_s": 0.0, "thrust_n": [thrust_n, 0.0, 0.0, 0.0]}],
+            "thruster.exhaust_temperature": exhaust_temperature,
             **refs,
         }
     )
@@ -389,10 +396,12 @@ def analyze(
     threads: int | None = None,
     quick: bool = False,
     method: str = "auto",
+    exhaust_temperature: str = "flow_consistent",
 ) -> Analysis:
     """The full analysis (2^10 + 2^11 runs, plus a reference for each), or with ``quick``
-    the three strongest parameters of each model in the paper (2^3 + 2^3 runs)."""
-    scenario = reference_scenario(duration_s, thrust_n)
+    the three strongest parameters of each model in the paper (2^3 + 2^3 runs).
+    ``exhaust_temperature`` selects the nozzle's ``T_1`` (see :func:`reference_scenario`)."""
+    scenario = reference_scenario(duration_s, thrust_n, exhaust_temperature)
     window = max(0.0, duration_s - 1.0)
     thruster = THRUSTER_PARAMETERS
     valve = VALVE_PARAMETERS
@@ -437,7 +446,8 @@ def to_markdown(analysis: Analysis) -> str:
     out.append(
         f"Spearman rank correlation over every min/max combination of Table I; scenario "
         f"`{sc.name}`: thruster 0 holds {f_mn:g} mN in closed loop for {sc.duration_s:g} s "
-        f"(the others off), heater at constant power. Thrust and Isp: means from "
+        f"(the others off), heater at constant power, exhaust temperature "
+        f"`{sc.get('thruster.exhaust_temperature')}`. Thrust and Isp: means from "
         f"{analysis.window_start_s:g} s to the end; valve mass flow: mean over the whole run "
         f"(see `vlm.sensitivity`)."
     )
@@ -559,8 +569,17 @@ def main(argv: Sequence[str] | None = None, *, echo: Callable[[str], None] = pri
     parser.add_argument("--threads", type=int, default=None, help="worker threads (default: one per CPU)")
     parser.add_argument("--duration", type=float, default=3.0, help="simulated seconds per run (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="three parameters per model (2^3 runs each)")
+    parser.add_argument(
+        "--exhaust-temperature",
+        choices=("flow_consistent", "saturation"),
+        default="flow_consistent",
+        help="the chamber temperature in the exhaust velocity (2): implied by the flow term, or "
+        "T_sat(p1) of (11) as the paper's literal reading (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
-    analysis = analyze(duration_s=args.duration, threads=args.threads, quick=args.quick)
+    analysis = analyze(
+        duration_s=args.duration, threads=args.threads, quick=args.quick, exhaust_temperature=args.exhaust_temperature
+    )
     text = to_markdown(analysis)
     echo(text)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::saturation::{Antoine, LinearizationSource, SaturatedVapour, VapourModel};
 use crate::validate::{self, ParameterError};
-pub use nozzle::{Nozzle, NozzleOutput};
+pub use nozzle::{ExhaustTemperature, Nozzle, NozzleOutput};
 pub use temperature::HeaterParams;
 pub use vaporization::VaporizationParams;
 
@@ -54,6 +54,10 @@ pub struct ThrusterParams {
     pub nozzle_flow_model: VapourModel,
     /// Form of the pressure relation: the paper's linearised (20) or the exact (19).
     pub pressure_model: VapourModel,
+    /// Chamber temperature `T_1` of the exhaust velocity (2) and exit temperature (5): the
+    /// one implied by the flow term (*our choice*, default) or `T_sat(p1)` of (11). The
+    /// paper does not say; docs/model.md §2.
+    pub exhaust_temperature: ExhaustTemperature,
     /// Pressure below which both terms continue as an ideal gas at constant temperature,
     /// Pa. `None`: the lower end of the Antoine range (0.995 bar). *Our choice*.
     pub knee_pressure_pa: Option<f64>,
@@ -78,6 +82,7 @@ impl Default for ThrusterParams {
             linearization: LinearizationSource::default(),
             nozzle_flow_model: VapourModel::Linearized,
             pressure_model: VapourModel::Linearized,
+            exhaust_temperature: ExhaustTemperature::FlowConsistent,
             knee_pressure_pa: None,
             vaporization: VaporizationParams::default(),
             heater: HeaterParams::default(),

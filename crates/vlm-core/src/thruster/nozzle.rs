@@ -4,6 +4,9 @@
 //! `A_e = epsilon A_t`. The exit Mach number depends on the area ratio and `gamma` only
 //! (eq. (4)), so it is solved once when the model is built.
 
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
 use super::ThrusterParams;
 use crate::saturation::SaturatedVapour;
 
@@ -129,6 +132,27 @@ pub struct Nozzle {
     exit_pressure_ratio: f64,
     /// `M_e sqrt(gamma R_s T_e / T_1)`, m/s/K^1/2.
     velocity_coefficient: f64,
+    /// Which chamber temperature `T_1` eqs. (2) and (5) use.
+    exhaust_temperature: ExhaustTemperature,
+}
+
+/// Which chamber temperature `T_1` the exhaust velocity (2) and exit temperature (5) use.
+///
+/// The paper linearises `p1 / sqrt(T1)` only in the mass flow (15) and does not say which
+/// `T_1` the rest of the nozzle relations take (docs/model.md §2). With the exact flow term
+/// (3) the two choices coincide.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ExhaustTemperature {
+    /// The temperature implied by the flow term in use, `T_1 = (p1 / phi1(p1))^2`: (15) and
+    /// the ideal-nozzle relations stay one consistent nozzle, and the thrust is
+    /// `C_F p1 A_t` whatever the linearisation coefficients. *Our choice*, the default.
+    #[default]
+    FlowConsistent,
+    /// The saturation temperature `T_sat(p1)` of the Antoine equation (11) (held at its
+    /// knee value below the knee pressure), the literal reading of the paper: with the
+    /// linearised (15) the thrust at a given pressure then grows with `alpha1 p1 + beta1`.
+    Saturation,
 }
 
 impl Nozzle {
@@ -147,6 +171,7 @@ impl Nozzle {
             exit_temperature_ratio: tr,
             exit_pressure_ratio: pressure_ratio(exit_mach, p.gamma),
             velocity_coefficient: exit_mach * (p.gamma * p.gas_constant_j_kg_k * tr).sqrt(),
+            exhaust_temperature: p.exhaust_temperature,
         }
     }
 
@@ -172,14 +197,23 @@ impl Nozzle {
         self.flow_coefficient * vapour.flow_term(p1_pa)
     }
 
-    /// Eqs. (1)-(6) at chamber pressure `p1_pa`.
+    /// Which chamber temperature eqs. (2) and (5) use.
+    pub fn exhaust_temperature(&self) -> ExhaustTemperature {
+        self.exhaust_temperature
+    }
+
+    /// Eqs. (1)-(6) at chamber pressure `p1_pa`, with `T_1` chosen by
+    /// [`ExhaustTemperature`].
     pub fn evaluate(&self, vapour: &SaturatedVapour, p1_pa: f64) -> NozzleOutput {
         let p1 = p1_pa.max(0.0);
         let mass_flow = self.mass_flow_kg_s(vapour, p1);
         if p1 <= 0.0 {
             return NozzleOutput::default();
         }
-        let sqrt_t1 = vapour.flow_temperature_sqrt(p1);
+        let sqrt_t1 = match self.exhaust_temperature {
+            ExhaustTemperature::FlowConsistent => vapour.flow_temperature_sqrt(p1),
+            ExhaustTemperature::Saturation => vapour.saturation_temperature_k(p1).sqrt(),
+        };
         let t1 = sqrt_t1 * sqrt_t1;
         let ve = self.velocity_coefficient * sqrt_t1;
         let pe = self.exit_pressure_ratio * p1;
