@@ -5,8 +5,8 @@
 //! - [`paper_slice`]: the paper scenario truncated to a given duration.
 
 use vlm_core::scenario::{Command, Scenario};
-use vlm_core::system::simulation::Discard;
 use vlm_core::system::Simulation;
+use vlm_core::system::simulation::Discard;
 
 /// One channel (thruster 0) commanded to `thrust_n`, the others off, advanced `settle_s`
 /// so that the chamber and the loop are in steady operation.

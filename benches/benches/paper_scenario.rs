@@ -1,10 +1,10 @@
 //! `paper_scenario`: the embedded paper scenario, a 60 s slice (thrust phase) per
 //! iteration. The full 600 s run is measured by `make bench` through the CLI's summary
 //! (real-time factor), see docs/performance.md.
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use vlm_benches::paper_slice;
-use vlm_core::system::simulation::Discard;
 use vlm_core::system::Simulation;
+use vlm_core::system::simulation::Discard;
 
 fn paper(c: &mut Criterion) {
     let sc = paper_slice(60.0);

@@ -1,7 +1,7 @@
 //! `pwm_loop`: one valve + thruster channel under PI control at steady thrust, 200 PWM
 //! periods (1 s of simulated time) per iteration; criterion reports the time per second
 //! simulated (divide by 200 for the time per PWM period).
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use vlm_benches::steady_single_channel;
 use vlm_core::system::simulation::Discard;
 

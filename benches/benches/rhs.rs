@@ -1,12 +1,12 @@
 //! `rhs`: one evaluation of the full system's right-hand side (36 states, four channels in
 //! operation).
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vlm_benches::paper_slice;
+use vlm_core::integrators::OdeSystem;
+use vlm_core::system::Simulation;
 use vlm_core::system::model::{Held, State};
 use vlm_core::system::simulation::Discard;
-use vlm_core::system::Simulation;
-use vlm_core::integrators::OdeSystem;
 
 fn rhs(c: &mut Criterion) {
     let mut sim = Simulation::new(&paper_slice(600.0)).expect("valid");

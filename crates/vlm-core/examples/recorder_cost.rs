@@ -14,7 +14,9 @@ impl Observer for Count {
 }
 
 fn main() {
-    for (rate, edges) in [(0.01, false), (100.0, false), (200.0, true), (0.01, false), (100.0, false), (200.0, true)] {
+    for (rate, edges) in
+        [(0.01, false), (100.0, false), (200.0, true), (0.01, false), (100.0, false), (200.0, true)]
+    {
         let mut sc = Scenario::paper();
         sc.duration_s = 120.0;
         sc.recorder.rate_hz = rate;
@@ -22,6 +24,10 @@ fn main() {
         let mut obs = Count(0, 0.0);
         let start = Instant::now();
         Simulation::new(&sc).expect("valid").run(&mut obs).expect("runs");
-        println!("rate {rate:>6} Hz, edges {edges:<5}: {:>7} samples, {:.3} s wall", obs.0, start.elapsed().as_secs_f64());
+        println!(
+            "rate {rate:>6} Hz, edges {edges:<5}: {:>7} samples, {:.3} s wall",
+            obs.0,
+            start.elapsed().as_secs_f64()
+        );
     }
 }

@@ -6,8 +6,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use vlm_core::scenario::Scenario;
-use vlm_core::system::simulation::Discard;
 use vlm_core::system::Simulation;
+use vlm_core::system::simulation::Discard;
 
 struct Counting;
 

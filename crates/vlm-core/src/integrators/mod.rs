@@ -12,8 +12,8 @@ use nalgebra::{SMatrix, SVector};
 use thiserror::Error;
 
 pub mod dopri5;
-pub mod roots;
 pub mod rk4;
+pub mod roots;
 pub mod rosenbrock;
 
 /// A first-order ODE system `y' = f(t, y)` with a state of `N` components.

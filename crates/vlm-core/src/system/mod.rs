@@ -10,6 +10,6 @@ pub mod channel;
 pub mod model;
 pub mod simulation;
 
-pub use channel::{Channel, ChannelOutputs, CHANNEL_STATES, CHANNEL_STATE_NAMES};
+pub use channel::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, ChannelOutputs};
 pub use model::{AttitudeSample, CHANNELS, ChannelSample, Model, N_STATES, Sample, State, TankSample};
 pub use simulation::{Observer, RunSummary, Simulation, SimulationError};

@@ -514,7 +514,8 @@ impl Model {
         sample: Option<&mut ChannelSample>,
     ) -> f64 {
         let heater = &self.thruster.params().heater;
-        let chamber = ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
+        let chamber =
+            ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
         let p1 = self.thruster.pressure_pa(&chamber);
         let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
         let vs = ValveState { position_m: yc[0], current_a: yc[1] };
@@ -572,7 +573,8 @@ impl Model {
     ) -> [f64; EVENTS_PER_CHANNEL] {
         let th = &self.thruster;
         let p = th.params();
-        let chamber = ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
+        let chamber =
+            ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
         let p1 = th.pressure_pa(&chamber);
         let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
         let vs = ValveState { position_m: yc[0], current_a: yc[1] };
