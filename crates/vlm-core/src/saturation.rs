@@ -311,6 +311,21 @@ impl SaturatedVapour {
         }
     }
 
+    /// The slope `d(p/T)/dp` of [`Self::density_term`], 1/K: `alpha2` in the linearised form,
+    /// `(1 - p T_sat'(p) / T_sat) / T_sat` in the exact one, `phi2(p_k) / p_k` below the knee.
+    pub fn density_term_slope_1_k(&self, p_pa: f64) -> f64 {
+        if p_pa < self.knee_pa {
+            return self.density_slope_below_knee;
+        }
+        match self.pressure_model {
+            VapourModel::Linearized => self.lin.alpha2,
+            VapourModel::Antoine => {
+                let t = self.antoine.temperature_k(p_pa);
+                (1.0 - p_pa * self.antoine.dtemperature_dpressure_k_pa(p_pa) / t) / t
+            }
+        }
+    }
+
     /// Eq. (20) (linearised) or (19) with (11) (exact): the pressure, Pa, at which the
     /// density term equals `y = m R_s / V` (Pa/K). Zero for `y <= 0`.
     pub fn pressure_from_density_term(&self, y_pa_k: f64) -> f64 {

@@ -236,3 +236,49 @@ fn bad_tank_and_thruster_parameters_name_the_field() {
     let e = Thruster::new(ThrusterParams { area_ratio: f64::NAN, ..ThrusterParams::default() }).unwrap_err();
     assert_eq!(e.field, "thruster.area_ratio");
 }
+
+/// The rate of the chamber's fast liquid-vapour mode (docs/model.md §10), which sets the
+/// stable step of an explicit method while the chamber holds liquid, against the fast
+/// eigenvalue of the chamber's Jacobian in (m_l, m_v) taken by central differences of
+/// `Thruster::rates` (an inflow keeps the vaporisation away from its no-condensation kink).
+#[test]
+fn liquid_vapour_rate_is_the_chamber_jacobians_fast_eigenvalue() {
+    for model in [VapourModel::Linearized, VapourModel::Antoine] {
+        let p = ThrusterParams { nozzle_flow_model: model, pressure_model: model, ..ThrusterParams::default() };
+        let th = Thruster::new(p.clone()).expect("valid");
+        let t_chip = 400.0;
+        // At 400 K the target volume (16) is below V_tot, so that the chamber holds liquid,
+        // above 2.8 bar.
+        for p1 in [3.0e5, 4.0e5, 5.0e5] {
+            // A chamber at its target volume (16) and pressure p1.
+            let vp = &p.vaporization;
+            let v = vp.a_t_m3_k * t_chip + vp.a_p_m3_pa * p1 + vp.b_m3;
+            let m_l = (p.chamber_volume_m3 - v) * p.liquid_density_kg_m3;
+            let m_v = th.vapour().density_term(p1) * v / p.gas_constant_j_kg_k;
+            let s = ChamberState { liquid_mass_kg: m_l, vapour_mass_kg: m_v, chip_temperature_k: t_chip };
+            assert!((th.pressure_pa(&s) / p1 - 1.0).abs() < 1e-9, "{model:?} {p1}");
+            let f = |dl: f64, dv: f64| {
+                let r = th.rates(
+                    &ChamberState { liquid_mass_kg: m_l + dl, vapour_mass_kg: m_v + dv, ..s },
+                    1.0e-6,
+                    0.0,
+                );
+                [r.d_liquid_mass_kg_s, r.d_vapour_mass_kg_s]
+            };
+            let (hl, hv) = (1e-6 * m_l, 1e-6 * m_v);
+            let (lp, lm, vpl, vm) = (f(hl, 0.0), f(-hl, 0.0), f(0.0, hv), f(0.0, -hv));
+            let j = [
+                [(lp[0] - lm[0]) / (2.0 * hl), (vpl[0] - vm[0]) / (2.0 * hv)],
+                [(lp[1] - lm[1]) / (2.0 * hl), (vpl[1] - vm[1]) / (2.0 * hv)],
+            ];
+            let (tr, det) = (j[0][0] + j[1][1], j[0][0] * j[1][1] - j[0][1] * j[1][0]);
+            let fast = -(0.5 * tr - (0.25 * tr * tr - det).sqrt());
+            let rate = th.liquid_vapour_rate_1_s(t_chip, p1);
+            assert!((rate / fast - 1.0).abs() < 0.01, "{model:?} p1 {p1}: {rate} vs {fast}");
+            // The paper's values: tens of microseconds.
+            assert!((1.0e4..1.0e5).contains(&rate), "{rate}");
+        }
+        // A dry chamber (the target above V_tot, here at 2 bar): (17)'s own rate A.
+        assert_eq!(th.liquid_vapour_rate_1_s(t_chip, 2.0e5), p.vaporization.rate_1_s);
+    }
+}

@@ -617,3 +617,30 @@ fn interval_longer_than_max_step_by_a_rounding_error_lands_on_t1() {
         r.integrate(&sys, t0, t1, &mut y).expect("rosenbrock lands on t1");
     }
 }
+
+/// RK4's real stability boundary: on `y' = -lambda y`, 10^4 steps just inside it decay and
+/// just outside it grow.
+#[test]
+fn rk4_real_stability_limit() {
+    struct Decay(f64);
+    impl OdeSystem<1> for Decay {
+        fn rhs(&self, _t: f64, y: &Vector1<f64>, d: &mut Vector1<f64>) {
+            d[0] = -self.0 * y[0];
+        }
+    }
+    let lambda = 3.0e4;
+    let run = |factor: f64| {
+        let mut y = Vector1::new(1.0);
+        let mut stats = Stats::default();
+        let h = factor * rk4::REAL_STABILITY_LIMIT / lambda;
+        for k in 0..10_000 {
+            rk4::step(&Decay(lambda), f64::from(k) * h, &mut y, h, &mut stats);
+        }
+        y[0].abs()
+    };
+    assert!(run(0.999) < 1.0, "{}", run(0.999));
+    assert!(run(1.001) > 1.0, "{}", run(1.001));
+    // On the boundary |R| = 1 to rounding.
+    let z = -rk4::REAL_STABILITY_LIMIT;
+    assert!((1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0 - 1.0).abs() < 1e-15);
+}

@@ -20,6 +20,12 @@ use nalgebra::SVector;
 
 use super::{IntegrationError, OdeSystem, Stats, assert_finite_interval, first_non_finite};
 
+/// The real stability boundary of RK4: `y' = -lambda y` is stable for steps
+/// `h <= REAL_STABILITY_LIMIT / lambda`. The negative real root of `R(z) = 1` with the
+/// stability function `R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24` (Hairer & Wanner II, Fig.
+/// IV.2.1).
+pub const REAL_STABILITY_LIMIT: f64 = 2.785_293_563_405_282;
+
 /// Advances `y` from `t_s` by one RK4 step of size `h_s` (4 right-hand-side evaluations).
 ///
 /// No check for non-finite values: see [`integrate`] for that.

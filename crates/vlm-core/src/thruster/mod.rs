@@ -257,6 +257,30 @@ impl Thruster {
         self.params.chamber_volume_m3 - s.liquid_mass_kg * self.inverse_liquid_density_m3_kg
     }
 
+    /// Rate, 1/s, of the chamber's fast liquid-vapour mode while the chamber holds liquid, at
+    /// chip temperature `chip_temperature_k` and chamber pressure `p1_pa` (docs/model.md
+    /// §10): `A (1 + rho_l |a_p| R_s / (V phi2'(p1)))`.
+    ///
+    /// A change `dm` of the vapour mass moves the pressure (20) by `R_s dm / (V phi2')`,
+    /// the target volume (16) by `a_p` times that, and (17)-(18) then vaporise `rho_l A` times
+    /// the target's change less: with `a_p < 0` the vapour mass relaxes at this rate (the
+    /// `1` is (17)'s own relaxation of `V`). `V` is the target volume of (16) there. Where
+    /// the target is limited to `f_min V_tot` or `V_tot` it does not depend on the pressure
+    /// and the rate is `A`. The nozzle's and the pressure's dependence on `V` are left out:
+    /// they change the rate by well under 1 % at the paper's values (test
+    /// `liquid_vapour_rate_is_the_chamber_jacobians_fast_eigenvalue`).
+    pub fn liquid_vapour_rate_1_s(&self, chip_temperature_k: f64, p1_pa: f64) -> f64 {
+        let p = &self.params;
+        let vp = &p.vaporization;
+        let v_tot = p.chamber_volume_m3;
+        let v = vaporization::average_vapour_volume_m3(vp, chip_temperature_k, p1_pa);
+        if v >= v_tot || v <= vp.min_vapour_fraction * v_tot {
+            return vp.rate_1_s;
+        }
+        let slope = self.vapour.density_term_slope_1_k(p1_pa);
+        vp.rate_1_s * (1.0 + p.liquid_density_kg_m3 * vp.a_p_m3_pa.abs() * p.gas_constant_j_kg_k / (v * slope))
+    }
+
     /// Total propellant in the chamber, kg (liquid + vapour).
     #[inline]
     pub fn propellant_mass_kg(&self, s: &ChamberState) -> f64 {
