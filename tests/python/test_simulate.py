@@ -164,3 +164,17 @@ def test_to_pandas() -> None:
     assert df.index.name == "t_s"
     assert list(df.columns) == list(r.signals)
     np.testing.assert_array_equal(df["total_thrust_n"].to_numpy(), r.signals["total_thrust_n"])
+
+
+def test_an_unstable_rk4_step_warns_and_runs() -> None:
+    """Scenario.warnings() names a valid value that gives wrong results (an RK4 step beyond
+    the chamber's stability limit, 57 us at 5 bar); simulate() issues it as a UserWarning
+    and runs anyway."""
+    assert Scenario.paper().warnings() == []
+    sc = short(0.2).with_overrides({"integrator.method": "rk4", "integrator.rk4_step_s": 1e-3})
+    (message,) = sc.warnings()
+    assert message.startswith("integrator.rk4_step_s = 0.001: RK4 is unstable above 5.731e-5 s")
+    with pytest.warns(UserWarning, match=r"integrator\.rk4_step_s = 0\.001"):
+        r = simulate(sc)
+    assert r.summary["simulated_time_s"] == pytest.approx(0.2)
+    assert short(0.2).with_overrides({"integrator.method": "rk4"}).warnings() == []

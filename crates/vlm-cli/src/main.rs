@@ -116,13 +116,18 @@ fn check(files: &[PathBuf]) -> Result<(), CliError> {
     let mut first_error = None;
     for f in files {
         match input::load(Some(f)) {
-            Ok(l) => run::print_stdout(&format!(
-                "{}: ok (scenario '{}', {} s, {} commands)\n",
-                l.source,
-                l.scenario.name,
-                l.scenario.duration_s,
-                l.scenario.commands.len()
-            )),
+            Ok(l) => {
+                run::print_stdout(&format!(
+                    "{}: ok (scenario '{}', {} s, {} commands)\n",
+                    l.source,
+                    l.scenario.name,
+                    l.scenario.duration_s,
+                    l.scenario.commands.len()
+                ));
+                for w in l.scenario.warnings() {
+                    run::print_stderr(&format!("warning: {}: {w}", l.source));
+                }
+            }
             Err(e) => {
                 run::print_stderr(&format!("error: {e}"));
                 first_error.get_or_insert(e);

@@ -284,8 +284,9 @@ struct Prepared {
     /// The state topics are written every this many PWM periods.
     state_every: u64,
     state_rate_hz: f64,
-    /// Set when the requested log rate is not a whole number of PWM periods.
-    rounding_note: Option<String>,
+    /// Shown before the run and logged on `/log`: the log rate's rounding to whole PWM
+    /// periods, and the scenario's own warnings ([`Scenario::warnings`]).
+    warnings: Vec<String>,
 }
 
 /// Loads the scenario, applies `--log-rate` and `--pwm-detail`, validates, sets up the
@@ -327,7 +328,8 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
             1e3 / f_pwm_hz
         )
     });
-    Ok(Prepared { scenario, source, sim, state_every, state_rate_hz, rounding_note })
+    let warnings = rounding_note.into_iter().chain(scenario.warnings().iter().map(ToString::to_string)).collect();
+    Ok(Prepared { scenario, source, sim, state_every, state_rate_hz, warnings })
 }
 
 /// Starts the log: `vlm.run` metadata, the scenario attachment, the first `/log` events.
@@ -374,7 +376,7 @@ fn open_log(file: fs::File, temp: &Path, p: &Prepared, opts: &RunOptions) -> Res
         p.state_rate_hz
     );
     log.log(0, Level::Info, "vlm", &started).map_err(|e| log_err(&e))?;
-    if let Some(note) = &p.rounding_note {
+    for note in &p.warnings {
         log.log(0, Level::Warning, "vlm", note).map_err(|e| log_err(&e))?;
     }
     Ok(log)
@@ -423,7 +425,7 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
         Some(input::prepare_output(&path, create_parent)?)
     };
     let mut temp = output.as_ref().map(|(plan, _)| TempFile { path: plan.temp.clone(), armed: true });
-    if let Some(note) = &p.rounding_note {
+    for note in &p.warnings {
         say(opts.quiet, &format!("warning: {note}"));
     }
     let mut log = match output {

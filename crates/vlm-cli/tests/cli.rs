@@ -478,3 +478,28 @@ fn check_reports_every_bad_file() {
     let err = stderr(&o);
     assert!(err.contains("bad1.json: duration_s = -1") && err.contains("bad2.json:1:"), "{err}");
 }
+
+/// A valid but unstable RK4 step: `check` accepts the file and warns; `run` warns on stderr
+/// and on `/log`, and completes.
+#[test]
+fn an_unstable_rk4_step_is_warned_about() {
+    let dir = temp_dir("rk4warn");
+    let extra = r#", "integrator": {"method": "rk4", "rk4_step_s": 0.001}"#;
+    fs::write(dir.join("s.json"), short_scenario(0.2, extra)).unwrap();
+    let o = vlm(&["check", "s.json"], &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("s.json: ok"));
+    let err = stderr(&o);
+    assert!(err.starts_with("warning: s.json: integrator.rk4_step_s = 0.001: RK4 is unstable above"), "{err}");
+    let o = vlm(&["run", "s.json", "-o", "r.mcap"], &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: integrator.rk4_step_s = 0.001"), "{}", stderr(&o));
+    let (_, messages, _) = read_log(&dir.join("r.mcap"));
+    let warning = messages.iter().find(|m| m.0 == "/log" && m.3["level"] == 3).expect("a warning on /log");
+    assert!(warning.3["message"].as_str().unwrap().contains("rk4_step_s"));
+    // The default step draws no warning.
+    fs::write(dir.join("ok.json"), short_scenario(0.2, r#", "integrator": {"method": "rk4"}"#)).unwrap();
+    let o = vlm(&["check", "ok.json"], &dir);
+    assert_eq!((o.status.code(), stderr(&o)), (Some(0), String::new()));
+    fs::remove_dir_all(&dir).unwrap();
+}

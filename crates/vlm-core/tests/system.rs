@@ -424,3 +424,41 @@ fn the_current_reference_is_the_seated_rl_solution() {
     d.integrate(&held, t_a, t_a + 1e-3, &mut z0).expect("integrates");
     assert_eq!(z0[channel::CURRENT], 0.0);
 }
+
+/// `Scenario::warnings` flags an RK4 step beyond the stability limit of the chamber's
+/// liquid-vapour mode, and the limit is the real one: with a chamber holding liquid
+/// (1 mN), RK4 just below it agrees with DOPRI5 and at 1.5 times it does not.
+#[test]
+fn rk4_step_warning_marks_the_real_stability_limit() {
+    let mut sc = Scenario::paper();
+    assert!(sc.warnings().is_empty(), "DOPRI5 is never flagged");
+    sc.integrator.method = Method::Rk4;
+    assert!(sc.warnings().is_empty(), "the default RK4 step, 20 us, is stable");
+    sc.integrator.rk4_step_s = 5e-3;
+    let w = sc.warnings();
+    assert_eq!(w.len(), 1);
+    assert_eq!(w[0].field, "integrator.rk4_step_s");
+    assert_eq!(w[0].value, 5e-3);
+    assert!(w[0].to_string().contains("liquid-vapour"), "{}", w[0]);
+    // The limit at 5 bar and 400 K: 2.785 / 4.86e4 1/s (the chamber test's rate).
+    let limit_s: f64 =
+        w[0].message.split_whitespace().nth(4).and_then(|v| v.parse().ok()).expect("limit in the message");
+    assert!((limit_s / 5.73e-5 - 1.0).abs() < 0.01, "{limit_s}");
+
+    // Chambers holding liquid at about 4 bar (1.25 mN needs 3.97 bar), where the limit is
+    // about 75 us: between 0.95 and 1.5 times the 5 bar limit.
+    sc.duration_s = 6.0;
+    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: [1.25e-3, 1.0e-3, 0.0, 0.0] }];
+    let impulse = |method: Method, h: f64| {
+        let mut s = sc.clone();
+        s.integrator.method = method;
+        s.integrator.rk4_step_s = h;
+        run(&s).0.total_impulse_n_s
+    };
+    let reference = impulse(Method::Dopri5, 1e-5);
+    let below = impulse(Method::Rk4, 0.95 * limit_s);
+    let above = impulse(Method::Rk4, 1.5 * limit_s);
+    println!("impulse: DOPRI5 {reference:.9e}, RK4 below {below:.9e}, above {above:.9e}");
+    assert!((below / reference - 1.0).abs() < 1e-5, "{below} vs {reference}");
+    assert!((above / reference - 1.0).abs() > 1e-4, "{above} vs {reference}");
+}

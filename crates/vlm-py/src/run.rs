@@ -1,9 +1,10 @@
 //! `vlm.simulate` and `vlm.Run`: one closed-loop run with its recorded signals.
 
+use std::ffi::CString;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use numpy::{PyArray1, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyImportError, PyValueError};
+use pyo3::exceptions::{PyImportError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use serde_json::Value;
@@ -205,7 +206,8 @@ impl PyRun {
 ///
 /// Raises `ScenarioError` for a scenario that fails validation, `SimulationError` (naming
 /// the time and the state component) when the integration fails, `ValueError` for a bad
-/// `log_rate_hz`.
+/// `log_rate_hz`. Issues a `UserWarning` for each of `Scenario.warnings()` (a valid value
+/// that will give wrong results) and runs anyway.
 #[pyfunction]
 #[pyo3(signature = (scenario, *, log_rate_hz = Some(100.0)), text_signature = "(scenario, *, log_rate_hz=100.0)")]
 pub fn simulate(
@@ -214,6 +216,11 @@ pub fn simulate(
     log_rate_hz: Option<f64>,
 ) -> PyResult<PyRun> {
     let mut sc = scenario.get().inner.clone();
+    let user_warning = py.get_type::<PyUserWarning>();
+    for w in sc.warnings() {
+        let message = CString::new(w.to_string()).unwrap_or_default();
+        PyErr::warn(py, &user_warning, &message, 1)?;
+    }
     if let Some(rate) = log_rate_hz {
         let max = sc.valve.pwm_frequency_hz;
         if !(rate.is_finite() && rate > 0.0 && rate <= max) {

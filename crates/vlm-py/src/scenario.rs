@@ -244,6 +244,14 @@ impl PyScenario {
         json::to_python(py, json::get(&doc, path, &o.steps)?)
     }
 
+    /// Values that are valid but will give wrong results, one message each (naming the
+    /// field, the value and the value that would not), e.g. an RK4 step beyond the method's
+    /// stability limit. `simulate` issues each as a `UserWarning`; `sweep` does not (check
+    /// the variants first).
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings().iter().map(ToString::to_string).collect()
+    }
+
     /// The scenario's name.
     #[getter]
     fn name(&self) -> String {

@@ -15,9 +15,10 @@ use thiserror::Error;
 use crate::attitude::{AttitudeError, AttitudePd, RigidBodyParams, ThrusterGeometry};
 use crate::control::{HeaterDrive, ThrustPiParams};
 use crate::tank::TankParams;
-use crate::thruster::ThrusterParams;
+use crate::integrators::rk4;
+use crate::thruster::{Thruster, ThrusterParams};
 use crate::validate::{self, ParameterError};
-use crate::valve::ValveParams;
+use crate::valve::{Valve, ValveParams};
 
 /// What went wrong with a scenario.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -223,6 +224,24 @@ pub struct InitialConditions {
 impl Default for InitialConditions {
     fn default() -> Self {
         Self { roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0, rate_rad_s: [0.0; 3], chip_temperature_k: 400.0 }
+    }
+}
+
+/// A valid scenario value that will give wrong results: see [`Scenario::warnings`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
+pub struct ScenarioWarning {
+    /// Dotted path of the field.
+    pub field: String,
+    /// Its value.
+    pub value: f64,
+    /// What goes wrong, and the value that would not.
+    pub message: String,
+}
+
+impl std::fmt::Display for ScenarioWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.message)
     }
 }
 
@@ -472,6 +491,49 @@ impl Scenario {
         validate::in_range("integrator", "rk4_step_s", ip.rk4_step_s, 1e-9, 1.0)?;
         validate::in_range("recorder", "rate_hz", self.recorder.rate_hz, 1e-6, self.valve.pwm_frequency_hz)?;
         Ok(())
+    }
+
+    /// Values that are valid but will give wrong results, for a front end to show before
+    /// running (the run itself goes ahead). Call on a validated scenario.
+    ///
+    /// - The fixed-step RK4 method with `integrator.rk4_step_s` beyond RK4's real
+    ///   stability limit `2.785 / lambda` for the faster of two modes: the chamber's
+    ///   liquid-vapour mode ([`Thruster::liquid_vapour_rate_1_s`], at the initial chip
+    ///   temperature and the tank's initial pressure, the highest the chamber can reach)
+    ///   and the coil's `R_c / L(0)` (eq. (27) at the seat, its smallest inductance). Above
+    ///   it RK4 is unstable whenever a chamber holds liquid (or the plunger moves); the
+    ///   clamps of the chamber model keep the run bounded, so it completes, wrongly. The
+    ///   adaptive methods control their steps and are not checked.
+    pub fn warnings(&self) -> Vec<ScenarioWarning> {
+        let mut out = Vec::new();
+        let ip = &self.integrator;
+        if ip.method == Method::Rk4 {
+            let thruster = Thruster::new_unchecked(self.thruster.clone());
+            let valve = Valve::new_unchecked(self.valve);
+            let t_k = self.initial.chip_temperature_k;
+            let p_pa = self.tank.initial_pressure_pa;
+            let chamber_1_s = thruster.liquid_vapour_rate_1_s(t_k, p_pa);
+            let coil_1_s = self.valve.coil_resistance_ohm / valve.inductance_h(0.0).0;
+            let (rate_1_s, what) = if chamber_1_s >= coil_1_s {
+                (chamber_1_s, format!("the chamber's liquid-vapour mode (at {p_pa} Pa and {t_k} K)"))
+            } else {
+                (coil_1_s, "the coil's R_c / L at the seat".to_owned())
+            };
+            let limit_s = rk4::REAL_STABILITY_LIMIT / rate_1_s;
+            if ip.rk4_step_s > limit_s && rate_1_s.is_finite() {
+                out.push(ScenarioWarning {
+                    field: "integrator.rk4_step_s".to_owned(),
+                    value: ip.rk4_step_s,
+                    message: format!(
+                        "RK4 is unstable above {limit_s:.3e} s for {what}, time constant {:.3e} s; \
+                         the run completes but its results are wrong. Use a step <= {limit_s:.3e} s \
+                         or an adaptive method (integrator.method = \"dopri5\")",
+                        1.0 / rate_1_s
+                    ),
+                });
+            }
+        }
+        out
     }
 
     fn validate_commands(&self) -> Result<(), ParameterError> {
