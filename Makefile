@@ -85,6 +85,7 @@ bench-smoke: build-python
 	$(VENV_PY) benches/python/bench_python.py --quick
 
 lint:
+	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets $(CARGO_LOCKED) -- -D warnings
 
 clean:

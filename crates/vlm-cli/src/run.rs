@@ -328,7 +328,8 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
             1e3 / f_pwm_hz
         )
     });
-    let warnings = rounding_note.into_iter().chain(scenario.warnings().iter().map(ToString::to_string)).collect();
+    let warnings =
+        rounding_note.into_iter().chain(scenario.warnings().iter().map(ToString::to_string)).collect();
     Ok(Prepared { scenario, source, sim, state_every, state_rate_hz, warnings })
 }
 

@@ -490,7 +490,10 @@ fn an_unstable_rk4_step_is_warned_about() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stdout(&o).contains("s.json: ok"));
     let err = stderr(&o);
-    assert!(err.starts_with("warning: s.json: integrator.rk4_step_s = 0.001: RK4 is unstable above"), "{err}");
+    assert!(
+        err.starts_with("warning: s.json: integrator.rk4_step_s = 0.001: RK4 is unstable above"),
+        "{err}"
+    );
     let o = vlm(&["run", "s.json", "-o", "r.mcap"], &dir);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("warning: integrator.rk4_step_s = 0.001"), "{}", stderr(&o));

@@ -244,7 +244,8 @@ fn bad_tank_and_thruster_parameters_name_the_field() {
 #[test]
 fn liquid_vapour_rate_is_the_chamber_jacobians_fast_eigenvalue() {
     for model in [VapourModel::Linearized, VapourModel::Antoine] {
-        let p = ThrusterParams { nozzle_flow_model: model, pressure_model: model, ..ThrusterParams::default() };
+        let p =
+            ThrusterParams { nozzle_flow_model: model, pressure_model: model, ..ThrusterParams::default() };
         let th = Thruster::new(p.clone()).expect("valid");
         let t_chip = 400.0;
         // At 400 K the target volume (16) is below V_tot, so that the chamber holds liquid,

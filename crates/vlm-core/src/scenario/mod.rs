@@ -14,8 +14,8 @@ use thiserror::Error;
 
 use crate::attitude::{AttitudeError, AttitudePd, RigidBodyParams, ThrusterGeometry};
 use crate::control::{HeaterDrive, ThrustPiParams};
-use crate::tank::TankParams;
 use crate::integrators::rk4;
+use crate::tank::TankParams;
 use crate::thruster::{Thruster, ThrusterParams};
 use crate::validate::{self, ParameterError};
 use crate::valve::{Valve, ValveParams};

@@ -278,7 +278,8 @@ impl Thruster {
             return vp.rate_1_s;
         }
         let slope = self.vapour.density_term_slope_1_k(p1_pa);
-        vp.rate_1_s * (1.0 + p.liquid_density_kg_m3 * vp.a_p_m3_pa.abs() * p.gas_constant_j_kg_k / (v * slope))
+        vp.rate_1_s
+            * (1.0 + p.liquid_density_kg_m3 * vp.a_p_m3_pa.abs() * p.gas_constant_j_kg_k / (v * slope))
     }
 
     /// Total propellant in the chamber, kg (liquid + vapour).
