@@ -54,7 +54,8 @@ def test_sweep_equals_single_runs(singles: list[dict[str, Any]], threads: int) -
     assert set(result) >= {"error", "total_impulse_n_s", "name"}
     np.testing.assert_array_equal(result["error"], [""] * 32)
     scalar = [k for k, v in singles[0].items() if not isinstance(v, list)]
-    assert set(result) == set(scalar) | {"error"}
+    assert set(result) == set(scalar) | {"error", "warning"}
+    np.testing.assert_array_equal(result["warning"], [""] * 32)
     for field in scalar:
         if field in WALL_CLOCK:
             continue
@@ -215,3 +216,14 @@ def test_salib_sample_matrix_goes_straight_in() -> None:
     # At the same chamber pressure a larger beta1 means more mass flow for the same
     # thrust (the momentum thrust does not depend on beta1): beta1 matters for Isp.
     assert si["mu_star"][1] > 0.0
+
+
+def test_sweep_returns_each_variants_warnings() -> None:
+    """The `warning` array holds each variant's Scenario.warnings(): here an RK4 step above
+    the stability limit (57 us for the paper's chamber at 5 bar) in the second variant only."""
+    sc = short().with_overrides({"integrator.method": "rk4", "duration_s": 0.05})
+    result = sweep(sc, {"integrator.rk4_step_s": [2e-5, 1e-4]})
+    assert result["warning"].dtype.kind == "U"
+    assert result["warning"][0] == ""
+    assert result["warning"][1].startswith("integrator.rk4_step_s = 0.0001: RK4 is unstable above")
+    np.testing.assert_array_equal(result["error"], ["", ""])

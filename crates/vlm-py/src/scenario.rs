@@ -246,8 +246,8 @@ impl PyScenario {
 
     /// Values that are valid but will give wrong results, one message each (naming the
     /// field, the value and the value that would not), e.g. an RK4 step beyond the method's
-    /// stability limit. `simulate` issues each as a `UserWarning`; `sweep` does not (check
-    /// the variants first).
+    /// stability limit. `simulate` issues each as a `UserWarning`; `sweep` returns them in its
+    /// `warning` array.
     fn warnings(&self) -> Vec<String> {
         self.inner.warnings().iter().map(ToString::to_string).collect()
     }

@@ -73,13 +73,14 @@ fn run_one(
     overrides: &[(&Override, &Value)],
     window_start_s: Option<f64>,
     cancel: &AtomicBool,
-) -> Result<(RunSummary, [f64; 5]), RunError> {
+) -> Result<(RunSummary, [f64; 5], String), RunError> {
     let interrupted =
         || RunError::Interrupted("the sweep was interrupted before this run finished".to_owned());
     if cancel.load(Ordering::Relaxed) {
         return Err(interrupted());
     }
     let mut sc = scenario::apply(base, overrides)?;
+    let warnings = sc.warnings().iter().map(ToString::to_string).collect::<Vec<_>>().join("; ");
     // Nothing is recorded; the summary does not depend on the recorder.
     sc.recorder = RecorderParams { rate_hz: 1e-6, pwm_edges: false };
     let mut sim = Simulation::new(&sc)?;
@@ -103,7 +104,7 @@ fn run_one(
         sim.step_period(&mut observer)?;
     }
     let summary = sim.summary(start.elapsed().as_secs_f64());
-    Ok((summary, window_values(window_start, Totals::of(&sim))))
+    Ok((summary, window_values(window_start, Totals::of(&sim)), warnings))
 }
 
 /// The scalar fields of the summary, in the order of its JSON object, and whether each is
@@ -151,6 +152,9 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 ///   a str array);
 /// - `error`: "" where the run succeeded, else the exception class and message
 ///   (`"ScenarioError: valve.turns = -1: must be finite and > 0"`);
+/// - `warning`: "" or the variant's `Scenario.warnings()` joined by "; " (valid values
+///   that give wrong results, e.g. an unstable RK4 step; the run goes ahead, and no
+///   Python warning is issued per variant);
 /// - with `window_start_s`: `window.start_s` (the first PWM period boundary at or after it),
 ///   and the means from there to the end of the run of the four thrusters together:
 ///   `window.thrust_n`, `window.specific_impulse_s` (impulse / (expelled mass g0)),
@@ -243,7 +247,7 @@ pub fn sweep<'py>(
     let out = PyDict::new(py);
     let summaries: Vec<Option<Value>> = results
         .iter()
-        .map(|r| r.as_ref().ok().map(|(s, _)| serde_json::to_value(s).unwrap_or(Value::Null)))
+        .map(|r| r.as_ref().ok().map(|(s, _, _)| serde_json::to_value(s).unwrap_or(Value::Null)))
         .collect();
     for (field, is_text) in scalar_fields() {
         if is_text {
@@ -263,7 +267,7 @@ pub fn sweep<'py>(
     if window_start_s.is_some() {
         for (k, name) in WINDOW_FIELDS.iter().enumerate() {
             let values: Vec<f64> =
-                results.iter().map(|r| r.as_ref().map_or(f64::NAN, |(_, w)| w[k])).collect();
+                results.iter().map(|r| r.as_ref().map_or(f64::NAN, |(_, w, _)| w[k])).collect();
             out.set_item(*name, PyArray1::from_vec(py, values))?;
         }
     }
@@ -271,6 +275,8 @@ pub fn sweep<'py>(
         results.iter().map(|r| r.as_ref().err().map(RunError::describe).unwrap_or_default()).collect();
     let errors: Vec<&str> = errors.iter().map(String::as_str).collect();
     out.set_item("error", str_array(py, &errors)?)?;
+    let warnings: Vec<&str> = results.iter().map(|r| r.as_ref().map_or("", |(_, _, w)| w.as_str())).collect();
+    out.set_item("warning", str_array(py, &warnings)?)?;
     Ok(out)
 }
 
