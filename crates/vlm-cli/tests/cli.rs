@@ -116,6 +116,16 @@ fn negative_area_and_mass() {
     assert_bad_scenario(r#"{"tank": {"initial_propellant_kg": -1}}"#, &["tank.initial_propellant_kg", "-1"]);
 }
 
+/// Found by a sweep of extreme values over every numeric field: a chip time constant of
+/// 1e-12 s was accepted and then crawled (a stiff mode no chip has).
+#[test]
+fn chip_time_constant_out_of_range() {
+    assert_bad_scenario(
+        r#"{"thruster": {"heater": {"time_constant_s": 1e-12}}}"#,
+        &["thruster.heater.time_constant_s", "0.000000000001", "[0.001, 10000000]"],
+    );
+}
+
 #[test]
 fn zero_or_negative_duration() {
     assert_bad_scenario(r#"{"duration_s": 0}"#, &["duration_s = 0", "must be in ["]);

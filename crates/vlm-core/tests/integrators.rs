@@ -64,7 +64,13 @@ const OSC: HarmonicOscillator = HarmonicOscillator { omega_rad_s: 1.0, x0: 1.0, 
 
 #[test]
 fn scaled_error_is_the_documented_rms() {
-    let tol = Tolerances { rtol: 1e-3, atol: Vector2::new(1e-6, 1e-2), min_step_s: 1e-14, max_step_s: 1.0 };
+    let tol = Tolerances {
+        rtol: 1e-3,
+        atol: Vector2::new(1e-6, 1e-2),
+        min_step_s: 1e-14,
+        max_step_s: 1.0,
+        max_steps: u64::MAX,
+    };
     let err = Vector2::new(3e-3, 1e-2);
     let y_old = Vector2::new(2.0, 0.0);
     let y_new = Vector2::new(-3.0, 0.0);
@@ -475,6 +481,7 @@ fn rosenbrock_solves_robertson() {
             atol: Vector3::new(1e-10, 1e-14, 1e-10),
             min_step_s: 1e-14,
             max_step_s: f64::INFINITY,
+            max_steps: u64::MAX,
         };
         tol.max_step_s = 40.0;
         let mut r = Rosenbrock23::new(tol);
@@ -556,6 +563,7 @@ fn finite_difference_jacobian_matches_the_analytic_one() {
         atol: Vector3::new(1e-10, 1e-14, 1e-10),
         min_step_s: 1e-14,
         max_step_s: 1.0,
+        max_steps: u64::MAX,
     };
     let at = LinearisationPoint { t_s: 0.0, y: &y, f: &f, h_s: 1e-3, tol: &tol };
     let mut j_fd = SMatrix::<f64, 3, 3>::zeros();
@@ -643,4 +651,41 @@ fn rk4_real_stability_limit() {
     // On the boundary |R| = 1 to rounding.
     let z = -rk4::REAL_STABILITY_LIMIT;
     assert!((1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0 - 1.0).abs() < 1e-15);
+}
+
+/// The step budget: a call that needs more step attempts than `max_steps` stops with
+/// `TooManySteps` at the time it reached, for both adaptive methods; with room to spare the
+/// same call succeeds.
+#[test]
+fn the_step_budget_stops_a_crawl() {
+    struct Decay(f64);
+    impl OdeSystem<1> for Decay {
+        fn rhs(&self, _t: f64, y: &Vector1<f64>, d: &mut Vector1<f64>) {
+            d[0] = -self.0 * y[0] + 1.0;
+        }
+    }
+    // Stiff for DOPRI5: stability limits its steps to about 3.3 / 1e6 s, so 1 s needs
+    // about 3e5 of them.
+    let sys = Decay(1e6);
+    let mut tol = Tolerances::uniform(1e-6, 1e-12);
+    tol.max_steps = 1000;
+    let mut y = Vector1::new(0.0);
+    match Dopri5::new(tol).integrate(&sys, 0.0, 1.0, &mut y) {
+        Err(IntegrationError::TooManySteps { time_s, steps, component, .. }) => {
+            assert_eq!((steps, component), (1000, 0));
+            assert!(time_s > 0.0 && time_s < 0.01, "{time_s}");
+        }
+        other => panic!("expected TooManySteps, got {other:?}"),
+    }
+    // The L-stable method takes few steps on the same problem, within the same budget.
+    let mut y = Vector1::new(0.0);
+    Rosenbrock23::new(tol).integrate(&sys, 0.0, 1.0, &mut y).expect("within budget");
+    assert!((y[0] - 1e-6).abs() < 1e-12);
+    // And it too stops when its budget is smaller than it needs.
+    tol.max_steps = 3;
+    let mut y = Vector1::new(0.0);
+    assert!(matches!(
+        Rosenbrock23::new(tol).integrate(&sys, 0.0, 1.0, &mut y),
+        Err(IntegrationError::TooManySteps { steps: 3, .. })
+    ));
 }

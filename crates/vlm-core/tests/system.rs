@@ -8,7 +8,7 @@ use vlm_core::attitude::AttitudePd;
 use vlm_core::control::ThrustPiParams;
 use vlm_core::integrators::{OdeSystem, Stats, Tolerances, dopri5::Dopri5, rk4};
 use vlm_core::scenario::{Command, Method, Scenario};
-use vlm_core::system::{Observer, RunSummary, Sample, Simulation};
+use vlm_core::system::{Observer, RunSummary, Sample, Simulation, SimulationError};
 use vlm_core::tank::{Tank, TankParams};
 
 /// Keeps what the tests below need from every recorded sample.
@@ -461,4 +461,26 @@ fn rk4_step_warning_marks_the_real_stability_limit() {
     println!("impulse: DOPRI5 {reference:.9e}, RK4 below {below:.9e}, above {above:.9e}");
     assert!((below / reference - 1.0).abs() < 1e-5, "{below} vs {reference}");
     assert!((above / reference - 1.0).abs() > 1e-4, "{above} vs {reference}");
+}
+
+/// Parameters that make the model absurdly stiff stop with an error naming the time, the
+/// component and the cause, within the step budget of one segment, instead of crawling. A
+/// damping of 1e-9 N s/m makes the inertia-free plunger `x' = F / c` a mode of ~1e13 1/s
+/// (found by running every scenario field at extreme values; before the budget such runs
+/// did not finish 0.2 s in 20 s).
+#[test]
+fn an_absurdly_stiff_model_fails_clearly_instead_of_crawling() {
+    let mut sc = Scenario::paper();
+    sc.duration_s = 0.2;
+    sc.valve.damping_n_s_m = 1e-9;
+    let err = Simulation::new(&sc).expect("valid").run(&mut Keep::default()).expect_err("fails");
+    match &err {
+        SimulationError::Integration { time_s, component, reason, .. } => {
+            assert!(*time_s < 0.01, "{err}");
+            assert_eq!(component, "channel[0].valve.position_m", "{err}");
+            assert!(reason.starts_with("50000 steps"), "{err}");
+            assert!(reason.contains("rosenbrock"), "{err}");
+        }
+        other => panic!("expected a numerical failure, got {other:?}"),
+    }
 }

@@ -27,7 +27,7 @@ use nalgebra::SVector;
 
 use super::{
     DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, assert_finite_interval, failure,
-    first_non_finite, initial_step, stage_time,
+    first_non_finite, initial_step, stage_time, too_many_steps,
 };
 
 // Butcher tableau of Dormand & Prince (1980), HNW I, Table II.5.2 ("DOPRI5").
@@ -412,9 +412,14 @@ impl<const N: usize> Dopri5<N> {
         let mut non_finite: Option<(usize, f64)> = None;
         let mut y_new = SVector::zeros();
         let mut err = SVector::zeros();
+        let mut attempts: u64 = 0;
         loop {
             let remaining = (t1_s - t).abs();
             let mut h_try = h_abs.min(tol.max_step_s);
+            if attempts == tol.max_steps {
+                return Err(too_many_steps(t, attempts, h_try, worst_component, y));
+            }
+            attempts += 1;
             // A step that would reach t1 in floating point is the last one, even when the
             // remaining span exceeds the step bound by a rounding error (otherwise the next
             // iteration would face a zero-length remainder).

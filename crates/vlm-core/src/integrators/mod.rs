@@ -40,13 +40,22 @@ pub struct Tolerances<const N: usize> {
     pub min_step_s: f64,
     /// Largest step allowed, s.
     pub max_step_s: f64,
+    /// Most step attempts (accepted and rejected) one call may make: more is
+    /// [`IntegrationError::TooManySteps`] instead of a crawl (CVODE's `mxstep`).
+    pub max_steps: u64,
 }
 
 impl<const N: usize> Tolerances<N> {
     /// The same absolute tolerance for every component.
     #[must_use]
     pub fn uniform(rtol: f64, atol: f64) -> Self {
-        Self { rtol, atol: SVector::repeat(atol), min_step_s: 1e-14, max_step_s: f64::INFINITY }
+        Self {
+            rtol,
+            atol: SVector::repeat(atol),
+            min_step_s: 1e-14,
+            max_step_s: f64::INFINITY,
+            max_steps: u64::MAX,
+        }
     }
 }
 
@@ -87,6 +96,25 @@ pub enum IntegrationError {
         /// Simulated time, s.
         time_s: f64,
         /// Index of the first non-finite component.
+        component: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// One call used up its step budget ([`Tolerances::max_steps`]) before reaching its end:
+    /// the steps the error control needs are far smaller than the interval (a problem far
+    /// stiffer than the method suits, or an error that cannot be met).
+    #[error(
+        "{steps} steps without reaching the end of the interval at t = {time_s} s (last step \
+         {step_s:e} s); state component {component} (= {value:e}) dominates the error"
+    )]
+    TooManySteps {
+        /// Simulated time reached, s.
+        time_s: f64,
+        /// Step attempts made.
+        steps: u64,
+        /// The last step tried, s.
+        step_s: f64,
+        /// Index of the state component with the largest scaled error.
         component: usize,
         /// Its value.
         value: f64,
@@ -250,6 +278,18 @@ pub trait Jacobian<const N: usize>: OdeSystem<N> {
 /// The error for a step that cannot be made small enough at `t_s`: non-finite values if
 /// the last rejection was for those, else a step-size underflow naming the component
 /// with the largest scaled error and its value in `y`.
+/// [`IntegrationError::TooManySteps`] after `steps` attempts, at `t_s` with last step `h_s`.
+pub(crate) fn too_many_steps<const N: usize>(
+    t_s: f64,
+    steps: u64,
+    h_s: f64,
+    component: usize,
+    y: &SVector<f64, N>,
+) -> IntegrationError {
+    let value = if N == 0 { f64::NAN } else { y[component] };
+    IntegrationError::TooManySteps { time_s: t_s, steps, step_s: h_s, component, value }
+}
+
 pub(crate) fn failure<const N: usize>(
     t_s: f64,
     h_s: f64,

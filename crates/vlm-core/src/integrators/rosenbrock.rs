@@ -52,7 +52,7 @@ use nalgebra::{Const, DimMin, SMatrix, SVector};
 
 use super::{
     DenseOutput, IntegrationError, Jacobian, OdeSystem, Stats, Tolerances, assert_finite_interval, failure,
-    first_non_finite, initial_step, stage_time,
+    first_non_finite, initial_step, stage_time, too_many_steps,
 };
 
 /// `d = 1 / (2 + sqrt 2)` (Shampine & Reichelt 1997, Section 3.1).
@@ -449,9 +449,14 @@ where
         let mut jac = SMatrix::<f64, N, N>::zeros();
         let mut dfdt = SVector::<f64, N>::zeros();
         let mut st = Stages::<N>::default();
+        let mut attempts: u64 = 0;
         loop {
             let remaining = (t1_s - t).abs();
             let mut h_try = h_abs.min(tol.max_step_s);
+            if attempts == tol.max_steps {
+                return Err(too_many_steps(t, attempts, h_try, worst_component, y));
+            }
+            attempts += 1;
             // A step that would reach t1 in floating point is the last one, even when the
             // remaining span exceeds the step bound by a rounding error (otherwise the next
             // iteration would face a zero-length remainder).

@@ -74,6 +74,7 @@ impl SimulationError {
     fn from_integration(e: &IntegrationError, name: impl Fn(usize) -> String) -> Self {
         let (time_s, component, value) = match *e {
             IntegrationError::StepSizeUnderflow { time_s, component, value, .. }
+            | IntegrationError::TooManySteps { time_s, component, value, .. }
             | IntegrationError::NonFinite { time_s, component, value } => (time_s, component, value),
             IntegrationError::SingularMatrix { time_s, .. } => (time_s, usize::MAX, f64::NAN),
         };
@@ -84,6 +85,11 @@ impl SimulationError {
                 format!("step size underflow (a step of {step_s:e} s is below the floor)")
             }
             IntegrationError::NonFinite { .. } => "the state or its derivative is not finite".to_owned(),
+            IntegrationError::TooManySteps { steps, step_s, .. } => format!(
+                "{steps} steps (the last {step_s:e} s) without finishing one PWM segment: the \
+                 parameters make the model far stiffer than the method suits; check this \
+                 component's parameters, or try integrator.method = \"rosenbrock\""
+            ),
             IntegrationError::SingularMatrix { step_s, .. } => {
                 format!("singular iteration matrix at a step of {step_s:e} s")
             }
@@ -366,6 +372,10 @@ where
     }
 }
 
+/// The step budget of one channel segment ([`Tolerances::max_steps`]) unless `max_step_s`
+/// asks for more.
+const STEPS_PER_SEGMENT: u64 = 50_000;
+
 /// What starts a channel segment: the key of the step-size memory
 /// ([`Simulation::integrate_channel`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -505,6 +515,11 @@ impl Simulation {
         let ci = model::channel::CURRENT;
         tol.atol[ci] = tol.atol[ci].max(ip.rtol * i_scale_a);
         tol.max_step_s = ip.max_step_s;
+        // A segment is at most one PWM period; the paper scenario needs at most ~60 steps
+        // there. The budget leaves a factor of 800 (and twice what max_step_s imposes), so
+        // that only a model made absurdly stiff by its parameters runs out of it, with an
+        // error naming the time and the component instead of a crawl.
+        tol.max_steps = STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64);
         let stepper = Stepper::new(&ip, tol);
         let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;

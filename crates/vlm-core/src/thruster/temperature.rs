@@ -19,7 +19,8 @@ use crate::validate::{self, ParameterError};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct HeaterParams {
-    /// Time constant `tau` of eq. (23), s. Paper text: 119.5 s (Table I reference: 120).
+    /// Time constant `tau` of eq. (23), s, in [1e-3, 1e7]. Paper text: 119.5 s (Table I
+    /// reference: 120).
     pub time_constant_s: f64,
     /// Gain `K` of eq. (23), K/(W s). Paper text: 28.5 (Table I reference: 30).
     pub gain_k_w_s: f64,
@@ -55,7 +56,10 @@ impl HeaterParams {
     ///
     /// The first value out of its range, with its field path.
     pub fn validate(&self, prefix: &str) -> Result<(), ParameterError> {
-        validate::positive(prefix, "time_constant_s", self.time_constant_s)?;
+        // A lumped chip model slower than a millisecond: below that (23) is a stiff mode no
+        // chip has, which an explicit method crawls through (at 1e-12 s, 0.2 s simulated
+        // did not finish in 20 s).
+        validate::in_range(prefix, "time_constant_s", self.time_constant_s, 1e-3, 1e7)?;
         validate::positive(prefix, "gain_k_w_s", self.gain_k_w_s)?;
         validate::positive(prefix, "ambient_temperature_k", self.ambient_temperature_k)?;
         validate::positive(prefix, "resistance_ohm", self.resistance_ohm)?;
