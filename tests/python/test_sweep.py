@@ -227,3 +227,15 @@ def test_sweep_returns_each_variants_warnings() -> None:
     assert result["warning"][0] == ""
     assert result["warning"][1].startswith("integrator.rk4_step_s = 0.0001: RK4 is unstable above")
     np.testing.assert_array_equal(result["error"], ["", ""])
+
+
+def test_an_absurdly_stiff_variant_fails_quickly_and_the_sweep_goes_on() -> None:
+    """A damping of 1e-9 N s/m makes the inertia-free plunger a 1e13 1/s mode: the variant
+    runs out of its step budget and fails with a message naming the component, instead of
+    holding up the sweep."""
+    result = sweep(short(0.1), {"valve.damping_n_s_m": [500.0, 1e-9, 550.0]}, threads=1)
+    assert result["error"][0] == "" and result["error"][2] == ""
+    err = str(result["error"][1])
+    assert err.startswith("SimulationError: numerical failure at t = "), err
+    assert "channel[0].valve.position_m" in err and "50000 steps" in err, err
+    assert np.isfinite(result["total_impulse_n_s"][[0, 2]]).all()
