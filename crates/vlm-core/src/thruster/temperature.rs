@@ -56,9 +56,9 @@ impl HeaterParams {
     ///
     /// The first value out of its range, with its field path.
     pub fn validate(&self, prefix: &str) -> Result<(), ParameterError> {
-        // A lumped chip model slower than a millisecond: below that (23) is a stiff mode no
-        // chip has, which an explicit method crawls through (at 1e-12 s, 0.2 s simulated
-        // did not finish in 20 s).
+        // A lumped chip (23) responds in no less than a millisecond. A shorter time constant
+        // is a stiff mode that no chip has, which an explicit method crawls through (at
+        // 1e-12 s, 0.2 s simulated did not finish in 20 s).
         validate::in_range(prefix, "time_constant_s", self.time_constant_s, 1e-3, 1e7)?;
         validate::positive(prefix, "gain_k_w_s", self.gain_k_w_s)?;
         validate::positive(prefix, "ambient_temperature_k", self.ambient_temperature_k)?;
