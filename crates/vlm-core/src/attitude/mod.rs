@@ -1,5 +1,6 @@
 //! Spacecraft attitude: rigid-body dynamics (8), thruster torque (9), quaternion kinematics
-//! (10), torque allocation to the four thrusters and the attitude PD law (37).
+//! (10), torque allocation to the four thrusters (and to 1..=16 in [`allocation`]) and the
+//! attitude PD law (37).
 //!
 //! # Conventions (read this first)
 //!
@@ -25,12 +26,14 @@
 
 use thiserror::Error;
 
+pub mod allocation;
 pub mod pd;
 pub mod quaternion;
 pub mod rigid_body;
 mod serde_na;
 pub mod thrusters;
 
+pub use allocation::{AllocationError, AllocationMethod, AllocationOutcome, Allocator, MAX_THRUSTERS};
 pub use pd::AttitudePd;
 pub use quaternion::EulerZyx;
 pub use rigid_body::{
