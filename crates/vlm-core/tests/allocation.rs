@@ -55,7 +55,8 @@ fn bits(v: &[f64]) -> Vec<u64> {
 }
 
 fn check_bit_identical(g: &ThrusterGeometry, f_max: f64, rng: &mut Rng, demands: usize) -> usize {
-    let mut alloc = Allocator::new(&columns(g), &[f_max; 4], AllocationMethod::MinimumThrust).expect("rank 3");
+    let mut alloc =
+        Allocator::new(&columns(g), &[f_max; 4], AllocationMethod::MinimumThrust).expect("rank 3");
     let reach = 0.1 * f_max;
     let mut saturated = 0;
     let mut f = [0.0; 4];
@@ -222,7 +223,8 @@ fn brute_force(b: &[Vector3<f64>], max: &[f64], m: &Vector3<f64>, res_tol: f64) 
         code[i] += 1;
     }
     let best = candidates.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
-    let total = candidates.iter().filter(|c| c.0 <= best + res_tol).map(|c| c.1).fold(f64::INFINITY, f64::min);
+    let total =
+        candidates.iter().filter(|c| c.0 <= best + res_tol).map(|c| c.1).fold(f64::INFINITY, f64::min);
     (best, total)
 }
 
@@ -293,7 +295,8 @@ fn least_squares_matches_brute_force_on_random_layouts() {
             let total_tol = 1e-9 * max.iter().sum::<f64>();
             assert!(
                 total <= best_total + total_tol,
-                "layout {layout} n={n} demand {m:?}: total {total:e} vs brute force {best_total:e} f={f:?} res={res:e} best={best:e} b={b:?} max={max:?}"
+                "layout {layout} n={n} demand {m:?}: total {total:e} vs brute force {best_total:e} \
+                 f={f:?} res={res:e} best={best:e} b={b:?} max={max:?}"
             );
             unmet_cases += usize::from(out.saturated);
             cases += 1;
@@ -391,7 +394,8 @@ fn zero_limits() {
         assert!(out.saturated);
     }
     // One thruster off: least squares works around it where it can.
-    let mut a = Allocator::new(&columns(&g), &[1.25e-3, 0.0, 1.25e-3, 1.25e-3], AllocationMethod::Auto).unwrap();
+    let mut a =
+        Allocator::new(&columns(&g), &[1.25e-3, 0.0, 1.25e-3, 1.25e-3], AllocationMethod::Auto).unwrap();
     let mut f = [1.0; 4];
     let m = Vector3::new(0.0, -2e-5, 0.0); // thruster 0 alone gives -y (with +z)
     let out = a.allocate(&m, &mut f);
@@ -453,7 +457,10 @@ fn allocation_timing() {
     report(&mut rng, "paper, least_squares", &columns(&g), &[1.25e-3; 4], AllocationMethod::LeastSquares);
     for n in [4, 8, 16] {
         let cols: Vec<Vector3<f64>> = (0..n)
-            .map(|_| Vector3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05)).cross(&rng.unit()))
+            .map(|_| {
+                Vector3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05))
+                    .cross(&rng.unit())
+            })
             .collect();
         let max: Vec<f64> = (0..n).map(|_| rng.range(0.2e-3, 2e-3)).collect();
         report(&mut rng, &format!("random {n}, least_squares"), &cols, &max, AllocationMethod::LeastSquares);

@@ -51,7 +51,7 @@ fn allocate_does_not_allocate() {
         Allocator::new(&cols, &[1.25e-3; 4], AllocationMethod::LeastSquares).unwrap(),
         Allocator::new(&cols16, &max16, AllocationMethod::Auto).unwrap(),
     ];
-    let mut thrust = vec![0.0; MAX_THRUSTERS];
+    let mut thrust = [0.0; MAX_THRUSTERS];
     let mut saturated = 0;
     let mut calls = 0;
     for a in &mut allocators {
@@ -59,9 +59,10 @@ fn allocate_does_not_allocate() {
         ALLOCATIONS.store(0, Ordering::SeqCst);
         COUNTING.store(true, Ordering::SeqCst);
         for k in 0..3000 {
-            let s = k as f64;
+            let s = f64::from(k);
             // Up to ~3x the reach about x and y: many saturated requests.
-            let m = Vector3::new((0.37 * s).sin(), (0.61 * s).cos(), (1.3 * s).sin()) * (2.5e-4 * (0.01 * s).sin());
+            let m = Vector3::new((0.37 * s).sin(), (0.61 * s).cos(), (1.3 * s).sin())
+                * (2.5e-4 * (0.01 * s).sin());
             let out = a.allocate(&m, f);
             saturated += usize::from(out.saturated);
             calls += 1;

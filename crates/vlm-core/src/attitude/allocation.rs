@@ -59,8 +59,10 @@
 //! enters only if the residual has a component along it orthogonal to the free columns) and a
 //! simplex basis has at most 3 members: every linear solve is at most 3 × 3 (a twice-
 //! orthogonalised Gram–Schmidt QR in stage 1, nalgebra's fixed-size LU in stage 2), all in
-//! fixed-size arrays, so [`Allocator::allocate`] does **not allocate** and costs about a
-//! microsecond.
+//! fixed-size arrays, so [`Allocator::allocate`] does **not allocate** (checked with a
+//! counting allocator). Measured per call (release, this 2-core machine, random demands
+//! up to 3x the reach): closed form 0.02 us; least squares 0.9 us on the paper layout and
+//! 0.6 / 1.1 / 2.3 us on random 4 / 8 / 16-thruster layouts.
 //!
 //! It is hand-written because no maintained crate met the loop's constraints (measured on
 //! random 4/8/16-thruster layouts, 4000 demands each, release build, this machine):
@@ -82,6 +84,10 @@
 //!   Operations Research* 2 (1977) 103–107.
 //! - M. W. Oppenheimer, D. B. Doman, M. A. Bolender, "Control allocation for over-actuated
 //!   systems", *14th Mediterranean Conference on Control and Automation*, 2006 (survey).
+
+// Index loops over the parallel fixed-size arrays (columns, bounds, statuses) read as the
+// algorithm is written.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4x3, Vector3, Vector4};
 use schemars::JsonSchema;
@@ -153,8 +159,8 @@ pub enum AllocationError {
     /// `MinimumThrust` asked for torque columns of rank below 3.
     #[error(
         "minimum-thrust allocation needs torque columns of rank 3 (a unique null-space line); \
-         the 3x3 minors are all below 1e-12 of the column scale cubed (largest |minor| {largest_minor:e} m^3): \
-         use least_squares"
+         the 3x3 minors are all below 1e-12 of the column scale cubed \
+         (largest |minor| {largest_minor:e} m^3): use least_squares"
     )]
     MinimumThrustRank {
         /// Largest 3 × 3 minor of `B` in magnitude, m³.
@@ -450,7 +456,7 @@ impl SmallQr {
             }
         }
         let norm = v.norm();
-        if !(norm > 1e-10 * a.norm()) {
+        if norm.is_nan() || norm <= 1e-10 * a.norm() {
             return false;
         }
         for (p, &hp) in h.iter().enumerate().take(self.k) {
@@ -542,7 +548,12 @@ impl LeastSquaresData {
 
     /// Stage 1: BVLS from all thrusters off. Returns the number of outer iterations.
     #[allow(clippy::too_many_lines)]
-    fn bvls(&self, m: &Vector3<f64>, x: &mut [f64; MAX_THRUSTERS], status: &mut [Bound; MAX_THRUSTERS]) -> usize {
+    fn bvls(
+        &self,
+        m: &Vector3<f64>,
+        x: &mut [f64; MAX_THRUSTERS],
+        status: &mut [Bound; MAX_THRUSTERS],
+    ) -> usize {
         let k = self.k;
         let mut free = [0usize; 3];
         let mut nfree = 0;
@@ -599,8 +610,8 @@ impl LeastSquaresData {
                     first = false;
                     let wrong_way = match pos_j {
                         Some(p) => match from {
-                            Bound::Lower => !(z[p] > 0.0),
-                            _ => !(z[p] < 1.0),
+                            Bound::Lower => z[p].is_nan() || z[p] <= 0.0,
+                            _ => z[p].is_nan() || z[p] >= 1.0,
                         },
                         None => false,
                     };
@@ -670,6 +681,7 @@ impl LeastSquaresData {
     /// Stage 2: bounded-variable primal simplex for `min Σ cost_v x_v` subject to
     /// `U A x = U A x*` and `0 ≤ x ≤ 1`, started from the stage-1 point. Leaves `x` at the
     /// stage-1 point if no basis can be formed or the torque drifts. Returns the pivots.
+    #[allow(clippy::too_many_lines)]
     fn min_total(&self, x: &mut [f64; MAX_THRUSTERS], status: &mut [Bound; MAX_THRUSTERS]) -> usize {
         let k = self.k;
         let r = self.rank;
@@ -777,18 +789,15 @@ impl LeastSquaresData {
                 }
             }
             x[j] += sigma * theta;
-            match leave {
-                Some((p, to)) => {
-                    let out = basis[p];
-                    x[out] = if to == Bound::Lower { 0.0 } else { 1.0 };
-                    status[out] = to;
-                    basis[p] = j;
-                    status[j] = Bound::Free;
-                }
-                None => {
-                    x[j] = if sigma > 0.0 { 1.0 } else { 0.0 };
-                    status[j] = if sigma > 0.0 { Bound::Upper } else { Bound::Lower };
-                }
+            if let Some((p, to)) = leave {
+                let out = basis[p];
+                x[out] = if to == Bound::Lower { 0.0 } else { 1.0 };
+                status[out] = to;
+                basis[p] = j;
+                status[j] = Bound::Free;
+            } else {
+                x[j] = if sigma > 0.0 { 1.0 } else { 0.0 };
+                status[j] = if sigma > 0.0 { Bound::Upper } else { Bound::Lower };
             }
         }
         // Keep the result only if it is feasible and reproduces the stage-1 torque.
