@@ -66,6 +66,16 @@ pub enum InputError {
         /// What was found.
         found: &'static str,
     },
+    /// A field of an older scenario format, with its rewrite.
+    #[error("{file}: {field}: {message}")]
+    Renamed {
+        /// The file.
+        file: String,
+        /// The old field.
+        field: String,
+        /// What replaced it and how to rewrite it.
+        message: String,
+    },
     /// A value out of its range (the core's validation).
     #[error("{file}: {error}")]
     Parameter {

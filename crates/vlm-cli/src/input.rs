@@ -53,6 +53,9 @@ pub fn parse(source: &str, text: &str) -> Result<Scenario, InputError> {
         }
         ScenarioError::Shape { field, found } => InputError::Shape { file: source.to_owned(), field, found },
         ScenarioError::Parameter(error) => InputError::Parameter { file: source.to_owned(), error },
+        ScenarioError::Renamed { field, message } => {
+            InputError::Renamed { file: source.to_owned(), field, message }
+        }
     })
 }
 

@@ -36,7 +36,7 @@ use std::io::{BufWriter, Seek, Write};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
 use serde::Serialize;
-use vlm_core::system::{CHANNELS, Sample};
+use vlm_core::system::Sample;
 
 use crate::messages::{self, FrameTransform, Level, LogMsg, SchemaDef, ThrusterMsg, ValveMsg};
 
@@ -72,11 +72,11 @@ struct Channel {
     last_ns: u64,
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Channels {
     tank: Channel,
-    thruster: [Channel; CHANNELS],
-    valve: [Channel; CHANNELS],
+    thruster: Vec<Channel>,
+    valve: Vec<Channel>,
     attitude: Channel,
     control: Channel,
     totals: Channel,
@@ -127,6 +127,9 @@ pub struct LogStart<'a> {
     pub start_unix_ns: u64,
     /// The scenario file as given, or the built-in scenario's name.
     pub source: &'a str,
+    /// Each thruster's position (m) and direction of its force on the body, body axes:
+    /// a topic pair per thruster, and its frame on `/tf`.
+    pub thrusters: Vec<([f64; 3], [f64; 3])>,
 }
 
 fn add_schema<W: Write + Seek>(w: &mut Writer<W>, def: &SchemaDef) -> Result<u16, McapError> {
@@ -211,35 +214,36 @@ impl<W: Write + Seek> McapLog<W> {
         let thruster = add_schema(&mut w, &messages::thruster_schema())?;
         let valve = add_schema(&mut w, &messages::valve_schema())?;
         let attitude = add_schema(&mut w, &messages::attitude_schema())?;
-        let control = add_schema(&mut w, &messages::control_schema())?;
+        let control = add_schema(&mut w, &messages::control_schema(start.thrusters.len()))?;
         let totals = add_schema(&mut w, &messages::totals_schema())?;
         let tf = add_schema(&mut w, &messages::tf_schema())?;
         let log = add_schema(&mut w, &messages::log_schema_def())?;
-        let mut thruster_ch = Vec::with_capacity(CHANNELS);
-        let mut valve_ch = Vec::with_capacity(CHANNELS);
-        for c in 0..CHANNELS {
+        let n = start.thrusters.len();
+        let mut thruster_ch = Vec::with_capacity(n);
+        let mut valve_ch = Vec::with_capacity(n);
+        for c in 0..n {
             thruster_ch.push(add_channel(&mut w, thruster, &format!("/thruster/{c}"))?);
         }
-        for c in 0..CHANNELS {
+        for c in 0..n {
             valve_ch.push(add_channel(&mut w, valve, &format!("/valve/{c}"))?);
         }
-        let to4 = |v: Vec<Channel>| -> [Channel; CHANNELS] { [v[0], v[1], v[2], v[3]] };
-        let channels = Channels {
+        let mut channels = Channels {
             tank: add_channel(&mut w, tank, "/tank")?,
-            thruster: to4(thruster_ch),
-            valve: to4(valve_ch),
+            thruster: thruster_ch,
+            valve: valve_ch,
             attitude: add_channel(&mut w, attitude, "/attitude")?,
             control: add_channel(&mut w, control, "/control")?,
             totals: add_channel(&mut w, totals, "/totals")?,
             tf: add_channel(&mut w, tf, "/tf")?,
             log: add_channel(&mut w, log, "/log")?,
         };
-        Ok(Self {
-            writer: Chunked { writer: w, open_bytes: 0 },
-            channels,
-            buf: Vec::with_capacity(1024),
-            source: start.source.to_owned(),
-        })
+        let mut writer = Chunked { writer: w, open_bytes: 0 };
+        let mut buf = Vec::with_capacity(1024);
+        // The layout: each thruster's frame in the body frame, once at t = 0 (it is fixed).
+        for (c, (p, e)) in start.thrusters.iter().enumerate() {
+            put(&mut writer, &mut buf, &mut channels.tf, 0, &FrameTransform::thruster(0, c, *p, *e))?;
+        }
+        Ok(Self { writer, channels, buf, source: start.source.to_owned() })
     }
 
     /// Writes every topic but the valves for one sample.
@@ -251,7 +255,7 @@ impl<W: Write + Seek> McapLog<W> {
         let (w, b, ch) = (&mut self.writer, &mut self.buf, &mut self.channels);
         let t = s.time_ns;
         put(w, b, &mut ch.tank, t, &messages::tank(s))?;
-        for (c, sample) in s.channels.iter().enumerate() {
+        for (c, sample) in s.channels().iter().enumerate().take(ch.thruster.len()) {
             put(w, b, &mut ch.thruster[c], t, &ThrusterMsg::new(s.time_s, sample))?;
         }
         put(w, b, &mut ch.attitude, t, &messages::attitude(s))?;
@@ -267,7 +271,7 @@ impl<W: Write + Seek> McapLog<W> {
     /// An I/O error.
     pub fn write_valves(&mut self, s: &Sample) -> Result<(), McapError> {
         let (w, b, ch) = (&mut self.writer, &mut self.buf, &mut self.channels);
-        for (c, sample) in s.channels.iter().enumerate() {
+        for (c, sample) in s.channels().iter().enumerate().take(ch.valve.len()) {
             put(w, b, &mut ch.valve[c], s.time_ns, &ValveMsg::new(s.time_s, sample))?;
         }
         Ok(())

@@ -182,14 +182,16 @@ pub struct AttitudeMsg {
 }
 
 /// `/control`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct ControlMsg {
     /// Simulated time, s.
     pub time_s: f64,
     /// Torque commanded by the PD law, N m.
     pub torque_command_n_m: [f64; 3],
-    /// Thrust reference of each valve loop, N.
-    pub thrust_command_n: [f64; 4],
+    /// Part of the commanded torque the allocation could not deliver, N m.
+    pub unmet_torque_n_m: [f64; 3],
+    /// Thrust reference of each valve loop, N (one per thruster).
+    pub thrust_command_n: Vec<f64>,
 }
 
 /// `/totals`.
@@ -232,15 +234,15 @@ pub struct Quaternion {
 }
 
 /// `/tf`: `foxglove.FrameTransform`.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct FrameTransform {
     /// Time of the transform.
     pub timestamp: Time,
-    /// Parent frame: the inertial frame.
-    pub parent_frame_id: &'static str,
-    /// Child frame: the spacecraft body.
-    pub child_frame_id: &'static str,
-    /// Zero: the body frame is centred in the inertial one.
+    /// Parent frame: the inertial frame (the attitude), or the body (a thruster).
+    pub parent_frame_id: String,
+    /// Child frame: the spacecraft body, or `thruster_<c>`.
+    pub child_frame_id: String,
+    /// Zero for the body (centred in the inertial frame); a thruster's position, m.
     pub translation: Vector3,
     /// The body-to-inertial attitude.
     pub rotation: Quaternion,
@@ -256,9 +258,28 @@ impl FrameTransform {
     pub fn new(time_ns: u64, q: [f64; 4]) -> Self {
         Self {
             timestamp: Time::from_ns(time_ns),
-            parent_frame_id: INERTIAL_FRAME,
-            child_frame_id: BODY_FRAME,
+            parent_frame_id: INERTIAL_FRAME.to_owned(),
+            child_frame_id: BODY_FRAME.to_owned(),
             translation: Vector3::default(),
+            rotation: Quaternion { x: r(q[1]), y: r(q[2]), z: r(q[3]), w: r(q[0]) },
+        }
+    }
+
+    /// Thruster `c`'s frame in the body frame: its origin at the thruster's position
+    /// `position_m` (m) and its x axis along `direction` (the force on the body; the
+    /// exhaust leaves along -x), by the shortest rotation from the body's x axis.
+    pub fn thruster(time_ns: u64, c: usize, position_m: [f64; 3], direction: [f64; 3]) -> Self {
+        let n = (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();
+        let e = direction.map(|v| v / n);
+        // q = [1 + x.e, x cross e] normalised; opposite to x: half a turn about z.
+        let (w, x, y, z) = (1.0 + e[0], 0.0, -e[2], e[1]);
+        let norm = (w * w + x * x + y * y + z * z).sqrt();
+        let q = if norm < 1e-12 { [0.0, 0.0, 0.0, 1.0] } else { [w / norm, x / norm, y / norm, z / norm] };
+        Self {
+            timestamp: Time::from_ns(time_ns),
+            parent_frame_id: BODY_FRAME.to_owned(),
+            child_frame_id: format!("thruster_{c}"),
+            translation: Vector3 { x: r(position_m[0]), y: r(position_m[1]), z: r(position_m[2]) },
             rotation: Quaternion { x: r(q[1]), y: r(q[2]), z: r(q[3]), w: r(q[0]) },
         }
     }
@@ -318,7 +339,8 @@ pub fn control(s: &Sample) -> ControlMsg {
     ControlMsg {
         time_s: s.time_s,
         torque_command_n_m: ra(s.attitude.torque_command_n_m),
-        thrust_command_n: s.channels.map(|c| r(c.thrust_command_n)),
+        unmet_torque_n_m: ra(s.attitude.unmet_torque_n_m),
+        thrust_command_n: s.channels().iter().map(|c| r(c.thrust_command_n)).collect(),
     }
 }
 
@@ -415,7 +437,12 @@ fn schema_of_value(value: &Value, field: Option<&str>) -> Value {
 
 /// The JSON Schema of message type `T`, generated from its default value.
 fn generated<T: Serialize + Default>(title: &str, description: &str) -> Value {
-    let value = serde_json::to_value(T::default()).unwrap_or(Value::Null);
+    generated_from(&T::default(), title, description)
+}
+
+/// [`generated`] from an example message (arrays take its lengths).
+fn generated_from<T: Serialize>(example: &T, title: &str, description: &str) -> Value {
+    let value = serde_json::to_value(example).unwrap_or(Value::Null);
     let mut schema = schema_of_value(&value, None);
     if let Value::Object(m) = &mut schema {
         m.insert("$schema".to_owned(), Value::from(DIALECT));
@@ -541,10 +568,12 @@ pub fn attitude_schema() -> SchemaDef {
 }
 
 /// Schema of `/control`.
-pub fn control_schema() -> SchemaDef {
+pub fn control_schema(thrusters: usize) -> SchemaDef {
+    let example = ControlMsg { thrust_command_n: vec![0.0; thrusters], ..ControlMsg::default() };
     SchemaDef {
         name: "vlm.Control",
-        schema: generated::<ControlMsg>(
+        schema: generated_from(
+            &example,
             "vlm.Control",
             "Controller outputs: torque command and thrust references (the duties are on /valve)",
         ),

@@ -371,6 +371,14 @@ fn open_log(file: fs::File, temp: &Path, p: &Prepared, opts: &RunOptions) -> Res
         scenario_json: &scenario_json,
         start_unix_ns: unix_ns(start_wall),
         source: &p.source,
+        thrusters: scenario
+            .thrusters
+            .iter()
+            .map(|t| {
+                let e = t.direction_vector().normalize();
+                (t.position_m, [e[0], e[1], e[2]])
+            })
+            .collect(),
     };
     let mut log = McapLog::create(file, &start).map_err(|e| log_err(&e))?;
     let started = format!(
@@ -607,7 +615,13 @@ mod tests {
     #[test]
     fn a_write_error_stops_the_log_writer_and_is_reported() {
         let start =
-            LogStart { metadata: BTreeMap::new(), scenario_json: "{}", start_unix_ns: 0, source: "test" };
+            LogStart {
+                metadata: BTreeMap::new(),
+                scenario_json: "{}",
+                start_unix_ns: 0,
+                source: "test",
+                thrusters: vec![([0.0; 3], [1.0, 0.0, 0.0]); 4],
+            };
         let out = FillsUp { inner: io::Cursor::new(Vec::new()), room: 200_000 };
         let mut log = McapLog::with_writer(out, &start).expect("the header fits");
         let failed = AtomicBool::new(false);

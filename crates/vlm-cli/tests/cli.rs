@@ -105,8 +105,29 @@ fn wrong_type_names_field_and_value() {
     );
     assert_bad_scenario(
         r#"{"commands": [{"kind": "thrust", "at_s": 0, "thrust_n": [1e-3, 0]}]}"#,
-        &["commands[0]", "length 4"],
+        &["commands[0].thrust_n", "(2 values)", "4 values, one per thruster"],
     );
+}
+
+/// A scenario written before thruster lists (`geometry`) gets the rewrite in the error.
+#[test]
+fn old_geometry_field_gets_its_rewrite() {
+    let dir = temp_dir("geometry");
+    let text = r#"{"geometry": {"position_m": [[0.025, 0.02, 0.07], [-0.025, -0.02, 0.07], [0.02, 0.025, -0.07], [-0.02, -0.025, -0.07]], "direction": [[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0]]}}"#;
+    fs::write(dir.join("old.json"), text).unwrap();
+    let o = vlm(&["check", "old.json"], &dir);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for n in ["old.json", "geometry", "replaced by `thrusters`", r#"{"position_m": [0.025,0.02,0.07], "direction": [-1,0,0]}"#]
+    {
+        assert!(err.contains(n), "message does not name `{n}`: {err}");
+    }
+    // The rewrite, pasted in place of `geometry`, is a valid scenario.
+    let start = err.find("\"thrusters\"").unwrap();
+    fs::write(dir.join("new.json"), format!("{{{}}}", &err[start..].trim_end())).unwrap();
+    let o = vlm(&["check", "new.json"], &dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -291,11 +312,17 @@ fn schema_describes_the_format_and_rejects_unknown_fields() {
 #[test]
 fn shipped_scenarios_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    for name in ["paper", "single_thruster_step", "open_loop_coast"] {
-        let f = root.join("scenarios").join(format!("{name}.json"));
+    let mut checked = 0;
+    for entry in fs::read_dir(root.join("scenarios")).unwrap() {
+        let f = entry.unwrap().path();
+        if f.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
         let o = vlm(&["check", f.to_str().unwrap()], &root);
-        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+        assert_eq!(o.status.code(), Some(0), "{}: {}", f.display(), stderr(&o));
+        checked += 1;
     }
+    assert!(checked >= 8, "{checked} shipped scenarios");
     // scenarios/paper.json is exactly what `vlm scenario paper` prints.
     let printed = stdout(&vlm(&["scenario", "paper"], &root));
     let shipped = fs::read_to_string(root.join("scenarios/paper.json")).unwrap();
@@ -357,13 +384,23 @@ fn run_writes_a_complete_log() {
         assert_eq!(counts[&s.channels[id].topic], *n);
     }
     // 1 s at 100 Hz: t = 0, 0.01, ..., 0.99 and the final sample at 1 s.
-    for topic in
-        ["/tank", "/thruster/0", "/thruster/3", "/valve/2", "/attitude", "/control", "/totals", "/tf"]
-    {
+    for topic in ["/tank", "/thruster/0", "/thruster/3", "/valve/2", "/attitude", "/control", "/totals"] {
         assert_eq!(counts[topic], 101, "{topic}");
     }
+    // /tf: the attitude with every sample, and each thruster's frame once at t = 0.
+    assert_eq!(counts["/tf"], 101 + 4);
+    let frames: Vec<&serde_json::Value> =
+        messages.iter().filter(|m| m.0 == "/tf" && m.3["parent_frame_id"] == "body").map(|m| &m.3).collect();
+    assert_eq!(frames.len(), 4);
+    // Thruster 1 of the paper layout: at (-0.025, -0.02, 0.07), pushing along +x (no rotation).
+    assert_eq!(frames[1]["child_frame_id"], "thruster_1");
+    assert_eq!(frames[1]["translation"]["x"], -0.025);
+    assert_eq!(frames[1]["rotation"]["w"], 1.0);
+    // Thruster 2 pushes along -y: a quarter turn about -z maps x onto -y.
+    let half = std::f64::consts::FRAC_1_SQRT_2;
+    assert!((frames[2]["rotation"]["z"].as_f64().unwrap() + half).abs() < 1e-11);
     assert_eq!(stats.message_end_time, 1_000_000_000);
-    let tf = messages.iter().find(|m| m.0 == "/tf").unwrap();
+    let tf = messages.iter().find(|m| m.0 == "/tf" && m.3["parent_frame_id"] != "body").unwrap();
     assert_eq!(tf.3["parent_frame_id"], "inertial");
     assert_eq!(tf.3["child_frame_id"], "body");
     assert_eq!(tf.3["rotation"]["w"], 1.0);
@@ -404,7 +441,7 @@ fn log_rate_and_pwm_detail() {
     // State: t = 0, 0.05, ..., 0.45 and the end; valves: 100 period starts, the falling
     // edges (duties strictly between 0 and 1) and the end.
     assert_eq!(count("/tank"), 11);
-    assert_eq!(count("/tf"), 11);
+    assert_eq!(count("/tf"), 11 + 4);
     assert!(count("/valve/0") > 101 + 50, "{}", count("/valve/0"));
     let volts: Vec<f64> =
         messages.iter().filter(|m| m.0 == "/valve/0").map(|m| m.3["voltage_v"].as_f64().unwrap()).collect();

@@ -11,7 +11,7 @@ impl Observer for Print {
     fn sample(&mut self, s: &Sample) {
         self.n += 1;
         if self.n.is_multiple_of(self.every) {
-            let c = &s.channels[0];
+            let c = &s.channels()[0];
             println!(
                 "t {:8.3} F {:.4e} ref {:.4e} duty {:.3} x {:.3e} i {:.3} p1 {:.4e} m1 {:.3e} m3 {:.3e} liq {:.3e} T {:.2} pt {:.4e} eul {:?} err {:.3}",
                 s.time_s,

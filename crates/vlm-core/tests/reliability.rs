@@ -32,7 +32,7 @@ fn coast(pwm_hz: f64, rate_rad_s: [f64; 3], duration_s: f64) -> Scenario {
 fn final_attitude(s: &Scenario) -> (Vector4<f64>, Vector3<f64>) {
     let mut sim = Simulation::new(s).expect("valid");
     sim.run(&mut Discard).expect("runs");
-    (Model::quaternion(sim.state()), Model::rate(sim.state()))
+    (sim.model().quaternion(sim.state()), sim.model().rate(sim.state()))
 }
 
 #[test]
@@ -45,7 +45,8 @@ fn a_fast_spin_under_long_pwm_periods_keeps_norm_energy_and_momentum() {
             let mut s = coast(pwm_hz, w0, 60.0);
             s.integrator.rtol = rtol;
             let body = RigidBody::new(s.spacecraft.clone()).unwrap();
-            let q0 = Model::quaternion(Simulation::new(&s).unwrap().state());
+            let sim0 = Simulation::new(&s).unwrap();
+            let q0 = sim0.model().quaternion(sim0.state());
             let (q, w) = final_attitude(&s);
             let w0v = Vector3::from(w0);
             // Truths of the torque-free rigid body: |q| = 1, energy and inertial angular
@@ -106,7 +107,7 @@ impl Observer for Events {
 }
 
 fn thrust_all(thrust_n: f64) -> Vec<vlm_core::scenario::Command> {
-    vec![vlm_core::scenario::Command::Thrust { at_s: 0.0, thrust_n: [thrust_n; 4] }]
+    vec![vlm_core::scenario::Command::Thrust { at_s: 0.0, thrust_n: vec![thrust_n; 4] }]
 }
 
 /// Runs `s` and checks what holds whenever the tank runs dry: no mass negative, the mass
@@ -164,7 +165,7 @@ fn a_small_load_runs_dry_at_a_located_time_and_nothing_goes_negative() {
     assert!(after.tank.propellant_kg <= 1e-12 * 1e-4, "{}", after.tank.propellant_kg);
     // The last samples show no valve flow.
     let last = keep.0.last().unwrap();
-    assert!(last.channels.iter().all(|c| c.valve_mass_flow_kg_s == 0.0));
+    assert!(last.channels().iter().all(|c| c.valve_mass_flow_kg_s == 0.0));
     assert_eq!(last.tank.propellant_kg, summary.final_tank_propellant_kg);
 }
 

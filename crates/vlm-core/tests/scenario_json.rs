@@ -11,7 +11,7 @@ fn a_scenario_survives_to_json_and_from_json_bit_for_bit() {
     for x in [5.587935447692872e-8, 8.381903171539308e-8] {
         let mut s = Scenario::paper();
         s.commands.truncate(1);
-        s.commands.push(Command::Thrust { at_s: x, thrust_n: [0.0; 4] });
+        s.commands.push(Command::Thrust { at_s: x, thrust_n: vec![0.0; 4] });
         let back = Scenario::from_json(&s.to_json()).expect("a valid scenario");
         assert_eq!(
             back.commands[1].at_s().to_bits(),

@@ -49,7 +49,7 @@ fn propellant_is_conserved_to_round_off_over_the_paper_scenario() {
     // Tank + chambers + expelled at every sample, too.
     let m0 = Scenario::paper().tank.initial_propellant_kg;
     for x in samples {
-        let chambers: f64 = x.channels.iter().map(|c| c.chamber_liquid_kg + c.chamber_vapour_kg).sum();
+        let chambers: f64 = x.channels().iter().map(|c| c.chamber_liquid_kg + c.chamber_vapour_kg).sum();
         let total = x.tank.propellant_kg + chambers + x.propellant_expelled_kg;
         assert!(((total - m0) / m0).abs() < 1e-12, "at {} s", x.time_s);
     }
@@ -176,8 +176,8 @@ fn single_pulse_impulse_is_independent_of_the_tolerance() {
         let mut sc = Scenario::paper();
         sc.duration_s = 0.3;
         sc.commands = vec![
-            Command::Duty { at_s: 0.0, duty: [0.9, 0.0, 0.0, 0.0] },
-            Command::Duty { at_s: 0.005, duty: [0.0; 4] },
+            Command::Duty { at_s: 0.0, duty: vec![0.9, 0.0, 0.0, 0.0] },
+            Command::Duty { at_s: 0.005, duty: vec![0.0; 4] },
         ];
         sc.integrator = integrator;
         run(&sc).0.total_impulse_n_s
@@ -211,8 +211,8 @@ fn adaptive_and_stiff_methods_agree_with_a_fine_step_reference() {
         let mut sc = Scenario::paper();
         sc.duration_s = 10.0;
         sc.commands = vec![
-            Command::Thrust { at_s: 0.0, thrust_n: [0.5e-3, 0.7e-3, 0.5e-3, 0.7e-3] },
-            Command::Thrust { at_s: 5.0, thrust_n: [1.0e-3, 0.3e-3, 1.0e-3, 0.3e-3] },
+            Command::Thrust { at_s: 0.0, thrust_n: vec![0.5e-3, 0.7e-3, 0.5e-3, 0.7e-3] },
+            Command::Thrust { at_s: 5.0, thrust_n: vec![1.0e-3, 0.3e-3, 1.0e-3, 0.3e-3] },
         ];
         sc
     };
@@ -340,7 +340,7 @@ fn coinciding_pwm_edges_are_recorded_once() {
 fn recording_pwm_edges_changes_results_only_within_the_tolerance() {
     let mut sc = Scenario::paper();
     sc.duration_s = 3.0;
-    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: [0.3e-3, 0.5e-3, 0.8e-3, 1.1e-3] }];
+    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![0.3e-3, 0.5e-3, 0.8e-3, 1.1e-3] }];
     let (plain, _) = run(&sc);
     sc.recorder.pwm_edges = true;
     let (edges, samples) = run(&sc);
@@ -408,7 +408,7 @@ fn the_current_reference_is_the_seated_rl_solution() {
     use vlm_core::valve::PlungerMode;
     let sc = Scenario::paper();
     let sim = Simulation::new(&sc).expect("valid");
-    let model = sim.model();
+    let model = sim.model().channel(0);
     let p = model.valve.params();
     let (l0, _) = model.valve.inductance_h(0.0);
     let mut y = ChannelVector::zeros();
@@ -436,7 +436,7 @@ fn the_current_reference_is_the_seated_rl_solution() {
     assert!((z - y).norm() < 1e-15);
     // Seated: the deviation's rate is exactly zero at any time of the segment.
     let held = ChannelHeld {
-        model,
+        channel: model,
         voltage_v: p.supply_voltage_v,
         mode: Some(PlungerMode::Seated),
         p_tank0_pa: 5e5,
@@ -482,7 +482,7 @@ fn rk4_step_warning_marks_the_real_stability_limit() {
     // Chambers holding liquid at about 4 bar (1.25 mN needs 3.97 bar), where the limit is
     // about 75 us: between 0.95 and 1.5 times the 5 bar limit.
     sc.duration_s = 6.0;
-    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: [1.25e-3, 1.0e-3, 0.0, 0.0] }];
+    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![1.25e-3, 1.0e-3, 0.0, 0.0] }];
     let impulse = |method: Method, h: f64| {
         let mut s = sc.clone();
         s.integrator.method = method;

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use vlm_core::integrators::dopri5::Dopri5;
 use vlm_core::integrators::{OdeSystem, Tolerances};
-use vlm_core::system::model::{self, channel_index};
+use vlm_core::system::model::{ch, channel_absolute_tolerance};
 use vlm_core::system::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, Simulation};
 
 use crate::errors::{RunError, SimulationError};
@@ -221,13 +221,13 @@ impl PyChannelModel {
         let channel = self.channel.clone();
         let result = py.detach(move || {
             let mut tol = Tolerances::<AUGMENTED>::uniform(rtol, 0.0);
-            let sim_atol = model::absolute_tolerance();
+            let ch_atol = channel_absolute_tolerance();
             for k in 0..CHANNEL_STATES {
-                tol.atol[k] = sim_atol[channel_index(0, k)] * atol_scale;
+                tol.atol[k] = ch_atol[k] * atol_scale;
             }
             tol.atol[CHANNEL_STATES] = 1e-15 * atol_scale;
-            tol.atol[CHANNEL_STATES + 1] = sim_atol[model::EXPELLED] * atol_scale;
-            tol.atol[CHANNEL_STATES + 2] = sim_atol[model::IMPULSE] * atol_scale;
+            tol.atol[CHANNEL_STATES + 1] = ch_atol[ch::EXPELLED] * atol_scale;
+            tol.atol[CHANNEL_STATES + 2] = ch_atol[ch::IMPULSE] * atol_scale;
             let mut y = SVector::<f64, AUGMENTED>::zeros();
             y.fixed_rows_mut::<CHANNEL_STATES>(0).copy_from(&x0);
             let mut solver = Dopri5::new(tol);

@@ -223,6 +223,40 @@ pub fn set(root: &mut Value, path: &str, steps: &[Step], value: Value) -> Result
     Ok(())
 }
 
+/// Replaces the value at `steps`; the first `existing` steps must exist, and the objects
+/// after them are created where missing (a per-thruster override holds only what differs).
+pub fn set_creating(
+    root: &mut Value,
+    path: &str,
+    steps: &[Step],
+    existing: usize,
+    value: Value,
+) -> Result<(), RunError> {
+    let mut v = root;
+    for (depth, step) in steps.iter().enumerate() {
+        if depth < existing {
+            child(v, path, &steps[..depth], step)?;
+        }
+        v = match step {
+            Step::Key(k) => {
+                let Value::Object(map) = v else {
+                    return Err(RunError::Scenario(format!(
+                        "unknown path '{path}': '{}' is not an object",
+                        format_path(&steps[..depth])
+                    )));
+                };
+                map.entry(k.clone()).or_insert_with(|| Value::Object(serde_json::Map::new()))
+            }
+            Step::Index(i) => {
+                child(v, path, &steps[..depth], step)?;
+                v.get_mut(*i).ok_or_else(|| RunError::Scenario(format!("unknown path '{path}'")))?
+            }
+        };
+    }
+    *v = value;
+    Ok(())
+}
+
 fn child<'a>(v: &'a Value, path: &str, parent: &[Step], step: &Step) -> Result<&'a Value, RunError> {
     let at = if parent.is_empty() { "the scenario".to_owned() } else { format!("'{}'", format_path(parent)) };
     match (v, step) {

@@ -41,6 +41,25 @@ pub struct Override {
     pub steps: Vec<Step>,
     /// Whether it sets an explicit linearisation coefficient.
     pub linearization: bool,
+    /// For `thrusters.<i>.<valve|thruster|heater_drive>.<field...>`: the path of the shared
+    /// parameter it overrides (`<valve|thruster|heater_drive>.<field...>`). The override
+    /// objects hold only what differs, so the field is created there when set and read
+    /// from the shared parameter until it is.
+    pub shared: Option<Vec<Step>>,
+}
+
+/// The shared-parameter path of a per-thruster override path, if it is one.
+fn shared_path(steps: &[Step]) -> Option<Vec<Step>> {
+    match steps {
+        [Step::Key(t), Step::Index(_), Step::Key(group), rest @ ..]
+            if t == "thrusters"
+                && !rest.is_empty()
+                && matches!(group.as_str(), "valve" | "thruster" | "heater_drive") =>
+        {
+            Some(steps[2..].to_vec())
+        }
+        _ => None,
+    }
 }
 
 impl Override {
@@ -64,7 +83,8 @@ impl Override {
                 COEFFICIENTS.join(", ")
             )));
         }
-        Ok(Self { path: path.to_owned(), steps, linearization })
+        let shared = shared_path(&steps);
+        Ok(Self { path: path.to_owned(), steps, linearization, shared })
     }
 
     /// Checks that the path exists in `base` (a scenario's JSON value).
@@ -73,7 +93,32 @@ impl Override {
             // Exists once the linearisation is explicit (checked in `parse`).
             return json::get(base, &self.path, &self.steps[..2]).map(|_| ());
         }
+        if let Some(shared) = &self.shared {
+            // The thruster must exist, and the field must be one of the shared parameter's.
+            json::get(base, &self.path, &self.steps[..2])?;
+            return json::get(base, &self.path, shared).map(|_| ());
+        }
         json::get(base, &self.path, &self.steps).map(|_| ())
+    }
+
+    /// The value at this path in `doc`: a per-thruster override not set falls back to the
+    /// shared parameter.
+    pub fn value<'a>(&self, doc: &'a Value) -> Result<&'a Value, RunError> {
+        if let Some(shared) = &self.shared
+            && json::get(doc, &self.path, &self.steps).is_err()
+        {
+            json::get(doc, &self.path, &self.steps[..2])?;
+            return json::get(doc, &self.path, shared);
+        }
+        json::get(doc, &self.path, &self.steps)
+    }
+
+    /// Sets this path in `doc` to `value` (creating the per-thruster override's fields).
+    pub fn set(&self, doc: &mut Value, value: Value) -> Result<(), RunError> {
+        if self.shared.is_some() {
+            return json::set_creating(doc, &self.path, &self.steps, 3, value);
+        }
+        json::set(doc, &self.path, &self.steps, value)
     }
 }
 
@@ -82,7 +127,7 @@ impl Override {
 pub fn apply(base: &Value, overrides: &[(&Override, &Value)]) -> Result<Scenario, RunError> {
     let mut doc = base.clone();
     for (o, v) in overrides.iter().filter(|(o, _)| !o.linearization) {
-        json::set(&mut doc, &o.path, &o.steps, (*v).clone())?;
+        o.set(&mut doc, (*v).clone())?;
     }
     if overrides.iter().any(|(o, _)| o.linearization) {
         make_linearization_explicit(&mut doc)?;
@@ -245,7 +290,7 @@ impl PyScenario {
         if o.linearization {
             make_linearization_explicit(&mut doc)?;
         }
-        json::to_python(py, json::get(&doc, path, &o.steps)?)
+        json::to_python(py, o.value(&doc)?)
     }
 
     /// Values that are valid but will give wrong results, one message each (naming the

@@ -16,7 +16,7 @@ use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyString};
 use rayon::prelude::*;
 use serde_json::Value;
 use vlm_core::scenario::RecorderParams;
-use vlm_core::system::model::{CHANNELS, EXPELLED, IMPULSE, TANK_LIQUID};
+use vlm_core::system::model::TANK_LIQUID;
 use vlm_core::system::{RunSummary, Simulation};
 use vlm_core::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 
@@ -93,8 +93,8 @@ impl Totals {
         let y = sim.state();
         Self {
             time_s: sim.time_s(),
-            impulse_n_s: (0..CHANNELS).map(|c| y[IMPULSE + c]).sum(),
-            expelled_kg: (0..CHANNELS).map(|c| y[EXPELLED + c]).sum(),
+            impulse_n_s: sim.model().total_impulse_n_s(y),
+            expelled_kg: sim.model().total_expelled_kg(y),
             tank_kg: y[TANK_LIQUID],
         }
     }

@@ -12,7 +12,15 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::attitude::{AttitudeError, AttitudePd, RigidBodyParams, ThrusterGeometry};
+mod layout;
+
+pub use layout::{
+    MAX_THRUSTERS, OverrideError, ResolveError, ResolvedThruster, ThrusterSpec, merge, paper_thrusters,
+    resolve, rewrite_geometry,
+};
+
+use crate::attitude::{AllocationMethod, Allocator, AttitudeError, AttitudePd, RigidBodyParams};
+use crate::faults::Fault;
 use crate::control::{HeaterDrive, ThrustPiParams};
 use crate::integrators::rk4;
 use crate::saturation::SaturationCurve;
@@ -42,6 +50,14 @@ pub enum ScenarioError {
         /// Dotted path of the field where deserialisation stopped (empty at the top level).
         field: String,
         /// serde's message, with a hint where one helps.
+        message: String,
+    },
+    /// A field of an older scenario format, with how to rewrite it.
+    #[error("{field}: {message}")]
+    Renamed {
+        /// The old field.
+        field: String,
+        /// What replaced it and the rewrite of the given value.
         message: String,
     },
     /// A JSON array where the scenario has an object (serde would fill it positionally).
@@ -153,20 +169,36 @@ fn same_shape(
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Command {
-    /// Thrust references for the four valve loops, N (attitude control off).
+    /// Thrust references for the valve loops, N, one per thruster (attitude control off).
     Thrust {
         /// Start time, s.
         at_s: f64,
-        /// Reference thrust of each thruster, N.
-        thrust_n: [f64; 4],
+        /// Reference thrust of each thruster, N (as many as `thrusters`).
+        thrust_n: Vec<f64>,
     },
-    /// Open-loop PWM duties for the four valves, bypassing the PI loops (attitude control
+    /// Open-loop PWM duties, one per valve, bypassing the PI loops (attitude control
     /// off): for valve characterisation and single-pulse studies.
     Duty {
         /// Start time, s.
         at_s: f64,
-        /// Duty of each valve, in [0, 1].
-        duty: [f64; 4],
+        /// Duty of each valve, in [0, 1] (as many as `thrusters`).
+        duty: Vec<f64>,
+    },
+    /// A fault of one thruster from this time on (docs/model.md, faults); the controllers
+    /// are not told.
+    Fault {
+        /// Start time, s.
+        at_s: f64,
+        /// Index of the thruster in `thrusters`.
+        thruster: usize,
+        /// What fails.
+        fault: Fault,
+        /// Whether fault detection isolates the thruster at once: the allocation then stops
+        /// using it (its limit becomes 0, and the least-squares method takes over from the
+        /// closed form, which needs all four). Default `false`: nobody knows, the
+        /// controllers go on as if it were healthy.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        isolated: bool,
     },
     /// An attitude target as ZYX Euler angles, deg: the PD law (37) and the allocation set
     /// the thrust references.
@@ -186,7 +218,10 @@ impl Command {
     /// Start time, s.
     pub fn at_s(&self) -> f64 {
         match *self {
-            Self::Thrust { at_s, .. } | Self::Duty { at_s, .. } | Self::Attitude { at_s, .. } => at_s,
+            Self::Thrust { at_s, .. }
+            | Self::Duty { at_s, .. }
+            | Self::Attitude { at_s, .. }
+            | Self::Fault { at_s, .. } => at_s,
         }
     }
 }
@@ -197,15 +232,49 @@ impl Command {
 pub struct AttitudeControlParams {
     /// Gains of the PD law (37).
     pub gains: AttitudePd,
-    /// Thrust limit of the allocation, N. Paper: 1.25e-3.
+    /// Thrust limit of the allocation, N, for every thruster without its own
+    /// (`thrusters[i].max_thrust_n`). Paper: 1.25e-3.
     pub max_thrust_n: f64,
     /// The PD law runs every this many PWM periods (1: at the PWM rate, 200 Hz).
     pub period_divider: u32,
+    /// How the PD law's torque becomes thrusts (docs/model.md, allocation): `auto` (the
+    /// paper's closed form for four thrusters that positively span R^3, bounded least
+    /// squares otherwise), `minimum_thrust` or `least_squares`.
+    pub allocation: AllocationMethod,
 }
 
 impl Default for AttitudeControlParams {
     fn default() -> Self {
-        Self { gains: AttitudePd::default(), max_thrust_n: 1.25e-3, period_divider: 1 }
+        Self {
+            gains: AttitudePd::default(),
+            max_thrust_n: 1.25e-3,
+            period_divider: 1,
+            allocation: AllocationMethod::Auto,
+        }
+    }
+}
+
+impl Scenario {
+    /// The allocator of this scenario's layout and limits.
+    ///
+    /// # Errors
+    /// A [`ParameterError`] on `attitude_control.allocation` when the method does not suit
+    /// the layout (the closed form needs four thrusters of rank 3).
+    pub fn allocator(&self) -> Result<Allocator, ParameterError> {
+        let columns: Vec<_> = self
+            .thrusters
+            .iter()
+            .map(|t| crate::system::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
+            .collect();
+        let limits: Vec<f64> =
+            self.thrusters.iter().map(|t| t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n)).collect();
+        Allocator::new(&columns, &limits, self.attitude_control.allocation).map_err(|e| {
+            ParameterError::new(
+                "attitude_control.allocation",
+                format!("{:?}", self.attitude_control.allocation).to_lowercase(),
+                format!("a method that suits the layout ({e})"),
+            )
+        })
     }
 }
 
@@ -338,15 +407,17 @@ pub struct Scenario {
     pub duration_s: f64,
     /// The shared tank.
     pub tank: TankParams,
-    /// The four (identical) valves.
+    /// The valve of every thruster (each may override fields: `thrusters[i].valve`).
     pub valve: ValveParams,
-    /// The four (identical) thrusters.
+    /// The thruster (chamber, nozzle, heater) of every thruster (overrides:
+    /// `thrusters[i].thruster`).
     pub thruster: ThrusterParams,
     /// The spacecraft.
     pub spacecraft: RigidBodyParams,
-    /// The thruster layout.
-    pub geometry: ThrusterGeometry,
-    /// Heater drive of every thruster.
+    /// The thrusters (1 to 16): where each sits and points, and what it overrides of the
+    /// shared `valve`, `thruster` and `heater_drive`. All draw from the one tank.
+    pub thrusters: Vec<ThrusterSpec>,
+    /// Heater drive of every thruster (overrides: `thrusters[i].heater_drive`).
     pub heater_drive: HeaterDrive,
     /// The valves' PI thrust controllers (38).
     pub valve_control: ThrustPiParams,
@@ -369,7 +440,7 @@ impl Default for Scenario {
 }
 
 fn thrust(at_s: f64, mn: f64) -> Command {
-    Command::Thrust { at_s, thrust_n: [mn * 1e-3; 4] }
+    Command::Thrust { at_s, thrust_n: vec![mn * 1e-3; 4] }
 }
 
 fn attitude(at_s: f64, roll_deg: f64, pitch_deg: f64, yaw_deg: f64) -> Command {
@@ -386,7 +457,7 @@ impl Scenario {
             valve: ValveParams::default(),
             thruster: ThrusterParams::default(),
             spacecraft: RigidBodyParams::default(),
-            geometry: ThrusterGeometry::default(),
+            thrusters: paper_thrusters(),
             heater_drive: HeaterDrive::default(),
             valve_control: ThrustPiParams::default(),
             attitude_control: AttitudeControlParams::default(),
@@ -420,6 +491,9 @@ impl Scenario {
     /// belongs (serde would read it positionally); [`ScenarioError::Parameter`] for a value
     /// out of range.
     pub fn from_json(text: &str) -> Result<Self, ScenarioError> {
+        if let Ok(given) = serde_json::from_str::<serde_json::Value>(text) {
+            Self::check_renamed(&given)?;
+        }
         let mut de = serde_json::Deserializer::from_str(text);
         let scenario: Self = serde_path_to_error::deserialize(&mut de)
             .map_err(|e| ScenarioError::json(&e.path().to_string(), e.inner(), Some(text)))?;
@@ -438,6 +512,7 @@ impl Scenario {
     ///
     /// As [`Self::from_json`].
     pub fn from_value(value: &serde_json::Value) -> Result<Self, ScenarioError> {
+        Self::check_renamed(value)?;
         let scenario: Self = serde_path_to_error::deserialize(value).map_err(|e| ScenarioError::Json {
             line: 0,
             column: 0,
@@ -491,7 +566,7 @@ impl Scenario {
         }
         crate::attitude::RigidBody::new(self.spacecraft.clone())
             .map_err(|e| attitude_error("spacecraft", &e))?;
-        self.geometry.validate().map_err(|e| attitude_error("geometry", &e))?;
+        self.validate_thrusters()?;
         self.heater_drive.validate("heater_drive")?;
         self.valve_control.validate("valve_control")?;
         let ac = &self.attitude_control;
@@ -503,6 +578,7 @@ impl Scenario {
         if ac.period_divider == 0 {
             return Err(ParameterError::new("attitude_control.period_divider", 0, ">= 1"));
         }
+        self.allocator()?;
         let ini = &self.initial;
         for (name, v) in [("roll_deg", ini.roll_deg), ("pitch_deg", ini.pitch_deg), ("yaw_deg", ini.yaw_deg)]
         {
@@ -657,7 +733,103 @@ impl Scenario {
         }
     }
 
+    /// Each thruster's parameters: its shared ones with its overrides merged in (module
+    /// [`layout`]), in `thrusters` order.
+    ///
+    /// # Errors
+    /// A [`ParameterError`] naming the override under `thrusters[i]` that does not read.
+    pub fn resolved_thrusters(&self) -> Result<Vec<ResolvedThruster>, ParameterError> {
+        self.thrusters
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                resolve(i, t, &self.valve, &self.thruster, &self.heater_drive).map_err(|e| match e {
+                    ResolveError::Parameter(p) => p,
+                    ResolveError::Override(o) => ParameterError::new(
+                        o.field,
+                        "(override)",
+                        format!("an override that reads like the shared parameter ({})", o.message),
+                    ),
+                })
+            })
+            .collect()
+    }
+
+    fn validate_thrusters(&self) -> Result<(), ParameterError> {
+        let n = self.thrusters.len();
+        if !(1..=MAX_THRUSTERS).contains(&n) {
+            return Err(ParameterError::new(
+                "thrusters",
+                format!("({n} thrusters)"),
+                format!("a list of 1 to {MAX_THRUSTERS} thrusters"),
+            ));
+        }
+        for (i, t) in self.thrusters.iter().enumerate() {
+            let prefix = format!("thrusters[{i}]");
+            for (k, v) in t.position_m.iter().enumerate() {
+                validate::in_range(&prefix, &format!("position_m[{k}]"), *v, -100.0, 100.0)?;
+            }
+            for (k, v) in t.direction.iter().enumerate() {
+                validate::in_range(&prefix, &format!("direction[{k}]"), *v, -1e6, 1e6)?;
+            }
+            let norm = t.direction_vector().norm();
+            if !(norm > 1e-9) {
+                return Err(ParameterError::new(
+                    validate::path(&prefix, "direction"),
+                    format!("{:?}", t.direction),
+                    "a non-zero vector (the direction of the force on the body)",
+                ));
+            }
+            if let Some(f) = t.max_thrust_n {
+                validate::positive(&prefix, "max_thrust_n", f)?;
+            }
+        }
+        for (i, r) in self.resolved_thrusters()?.iter().enumerate() {
+            let prefix = format!("thrusters[{i}]");
+            if !self.thrusters[i].valve.is_empty() {
+                r.valve.validate(&format!("{prefix}.valve"))?;
+            }
+            if !self.thrusters[i].thruster.is_empty() {
+                r.thruster.validate(&format!("{prefix}.thruster"))?;
+            }
+            if !self.thrusters[i].heater_drive.is_empty() {
+                r.heater_drive.validate(&format!("{prefix}.heater_drive"))?;
+            }
+            let rho = self.tank.liquid_density_kg_m3;
+            for (field, value) in [
+                ("valve.liquid_density_kg_m3", r.valve.liquid_density_kg_m3),
+                ("thruster.liquid_density_kg_m3", r.thruster.liquid_density_kg_m3),
+            ] {
+                if (value - rho).abs() > 0.0 {
+                    return Err(ParameterError::new(
+                        format!("{prefix}.{field}"),
+                        value,
+                        format!("equal to tank.liquid_density_kg_m3 ({rho}): one propellant"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The error for a document written before thruster lists (`geometry`), with its
+    /// rewrite.
+    fn check_renamed(given: &serde_json::Value) -> Result<(), ScenarioError> {
+        let Some(g) = given.get("geometry") else { return Ok(()) };
+        let rewrite = rewrite_geometry(g).unwrap_or_else(|| {
+            "\"thrusters\": [{\"position_m\": [x, y, z], \"direction\": [x, y, z]}, ...]".to_owned()
+        });
+        Err(ScenarioError::Renamed {
+            field: "geometry".to_owned(),
+            message: format!(
+                "`geometry` was replaced by `thrusters`, a list with one entry per thruster \
+                 (docs/model.md, the thruster layout); replace the `geometry` object with\n  {rewrite}"
+            ),
+        })
+    }
+
     fn validate_commands(&self) -> Result<(), ParameterError> {
+        let n = self.thrusters.len();
         let mut last = f64::NEG_INFINITY;
         for (i, c) in self.commands.iter().enumerate() {
             let prefix = format!("commands[{i}]");
@@ -673,11 +845,13 @@ impl Scenario {
             last = at;
             match c {
                 Command::Thrust { thrust_n, .. } => {
+                    per_thruster(&prefix, "thrust_n", thrust_n.len(), n)?;
                     for (k, f) in thrust_n.iter().enumerate() {
                         validate::in_range(&prefix, &format!("thrust_n[{k}]"), *f, 0.0, 1.0)?;
                     }
                 }
                 Command::Duty { duty, .. } => {
+                    per_thruster(&prefix, "duty", duty.len(), n)?;
                     for (k, d) in duty.iter().enumerate() {
                         validate::in_range(&prefix, &format!("duty[{k}]"), *d, 0.0, 1.0)?;
                     }
@@ -688,10 +862,35 @@ impl Scenario {
                         validate::in_range(&prefix, name, *v, -360.0, 360.0)?;
                     }
                 }
+                Command::Fault { thruster, fault, .. } => {
+                    if *thruster >= n {
+                        return Err(ParameterError::new(
+                            validate::path(&prefix, "thruster"),
+                            thruster,
+                            format!("an index into `thrusters`, 0 to {}", n - 1),
+                        ));
+                    }
+                    let stroke_m = self
+                        .resolved_thrusters()
+                        .map_or(self.valve.stroke_m, |r| r[*thruster].valve.stroke_m);
+                    fault.validate(&format!("{prefix}.fault"), stroke_m)?;
+                }
             }
         }
         Ok(())
     }
+}
+
+/// A per-thruster list must have one value per thruster.
+fn per_thruster(prefix: &str, field: &str, len: usize, n: usize) -> Result<(), ParameterError> {
+    if len == n {
+        return Ok(());
+    }
+    Err(ParameterError::new(
+        validate::path(prefix, field),
+        format!("({len} values)"),
+        format!("{n} values, one per thruster in `thrusters`"),
+    ))
 }
 
 fn attitude_error(field: &str, e: &AttitudeError) -> ParameterError {

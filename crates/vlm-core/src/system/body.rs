@@ -13,7 +13,7 @@
 
 use nalgebra::{SVector, Vector3};
 
-use super::model::{self, ATTITUDE};
+use super::model::Layout;
 use crate::attitude::RigidBody;
 use crate::attitude::rigid_body::STATE_DIM;
 use crate::integrators::{IntegrationError, OdeSystem, Stats, Tolerances, dopri5::Dopri5};
@@ -42,9 +42,9 @@ impl BodyStepper {
     /// DOPRI5 with relative tolerance `rtol`, the attitude rows of the system's absolute
     /// tolerance times `atol_scale`, and at most `max_steps` attempts per period.
     pub(super) fn new(rtol: f64, atol_scale: f64, max_steps: u64) -> Self {
-        let atol_all = model::absolute_tolerance() * atol_scale;
+        let atol_all = Layout::PAPER.absolute_tolerance() * atol_scale;
         let mut tol = Tolerances::<STATE_DIM>::uniform(rtol, 0.0);
-        tol.atol = atol_all.fixed_rows::<STATE_DIM>(ATTITUDE).into_owned();
+        tol.atol = atol_all.fixed_rows::<STATE_DIM>(Layout::PAPER.attitude()).into_owned();
         tol.max_steps = max_steps;
         Self { dopri: Dopri5::new(tol) }
     }
@@ -76,5 +76,5 @@ impl BodyStepper {
 
 /// The name of component `i` of the 7-component attitude state (for error messages).
 pub(super) fn component_name(i: usize) -> String {
-    model::state_name(ATTITUDE + i)
+    Layout::PAPER.state_name(Layout::PAPER.attitude() + i)
 }

@@ -11,6 +11,7 @@
 use nalgebra::SVector;
 
 use crate::control::HeaterDrive;
+use crate::faults::ChannelFaults;
 use crate::thruster::{ChamberState, Thruster};
 use crate::valve::{Valve, ValveInputs, ValveState};
 
@@ -48,6 +49,8 @@ pub struct Channel {
     pub thruster: Thruster,
     /// The heater drive.
     pub heater: HeaterDrive,
+    /// Active faults ([`crate::faults`]); none by default.
+    pub faults: ChannelFaults,
 }
 
 impl Channel {

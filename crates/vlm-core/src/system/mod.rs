@@ -1,4 +1,4 @@
-//! The assembled system: one shared tank, four valve + thruster channels, the rigid body,
+//! The assembled system: one shared tank, 1 to 16 valve + thruster channels, the rigid body,
 //! and the sampled controllers that drive them.
 //!
 //! - [`model`]: the flat state layout, the typed views of it, and the right-hand side.
@@ -10,11 +10,14 @@
 
 mod body;
 pub mod channel;
+mod coupled;
 pub mod model;
 pub mod simulation;
 mod stepping;
 pub mod summary;
 
 pub use channel::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, ChannelOutputs};
-pub use model::{AttitudeSample, CHANNELS, ChannelSample, Model, N_STATES, Sample, State, TankSample};
+pub use model::{
+    AttitudeSample, ChannelSample, Layout, MAX_CHANNELS, MAX_STATES, Model, Mounting, Sample, State, TankSample,
+};
 pub use simulation::{Observer, RunSummary, Simulation, SimulationError};

@@ -1,6 +1,6 @@
 //! The system's flat state, its typed views, and the right-hand side.
 //!
-//! # State layout (`N_STATES` = 36 components, SI units)
+//! # State layout ([`Layout`]: `8 + 7 n` components for `n` thrusters, SI units)
 //! | index | component |
 //! |---|---|
 //! | 0 | tank liquid mass `m_l`, kg (the tank pressure is its closed form, eq. (36)) |
@@ -9,32 +9,42 @@
 //! | 1 + 5c + 2 | channel c: chamber liquid mass, kg |
 //! | 1 + 5c + 3 | channel c: chamber vapour mass `m_v`, kg |
 //! | 1 + 5c + 4 | channel c: chip temperature `T_n`, K |
-//! | 21..25 | attitude quaternion `[w, x, y, z]`, body to inertial |
-//! | 25..28 | body rate `omega`, rad/s |
-//! | 28 + c | channel c: propellant expelled through the nozzle, kg (integral of `m3`) |
-//! | 32 + c | channel c: impulse, N s (integral of `F`) |
+//! | 1 + 5n .. 5 + 5n | attitude quaternion `[w, x, y, z]`, body to inertial |
+//! | 5 + 5n .. 8 + 5n | body rate `omega`, rad/s |
+//! | 8 + 5n + c | channel c: propellant expelled through the nozzle, kg (integral of `m3`) |
+//! | 8 + 6n + c | channel c: impulse, N s (integral of `F`) |
 //!
-//! The last eight are quadratures: they are integrated with the same method and error
-//! control as the dynamics, so the mass balance and eq. (7) need no after-the-fact
-//! numerical quadrature.
+//! For the paper's four thrusters that is 36 components (the attitude at 21, the rate at
+//! 25, the expelled masses at 28 and the impulses at 32). The last `2 n` are quadratures:
+//! they are integrated with the same method and error control as the dynamics, so the mass
+//! balance and eq. (7) need no after-the-fact numerical quadrature.
+//!
+//! The state is stored in a vector of fixed capacity ([`State`], [`MAX_STATES`]
+//! components, [`MAX_CHANNELS`] thrusters) of which the first [`Layout::len`] are used:
+//! no allocation, whatever the layout.
 
-use nalgebra::{Matrix3x4, SVector, Vector3, Vector4};
+use nalgebra::{SVector, Vector3, Vector4};
 use serde::Serialize;
 
-use crate::attitude::{RigidBody, ThrusterGeometry, quaternion};
-use crate::control::HeaterDrive;
+use super::channel::Channel;
+use crate::attitude::{RigidBody, quaternion};
 use crate::integrators::{OdeSystem, roots};
 use crate::tank::Tank;
+use crate::thruster::ChamberState;
 use crate::thruster::vaporization;
-use crate::thruster::{ChamberState, Thruster};
-use crate::valve::{PlungerMode, Valve, ValveInputs, ValveState};
+use crate::faults::PlungerHold;
+use crate::valve::{PlungerMode, Valve, ValveInputs, ValveRates, ValveState};
 
-/// Number of valve + thruster channels.
-pub const CHANNELS: usize = 4;
-/// Number of state components.
-pub const N_STATES: usize = 36;
-/// The flat state the integrators advance.
-pub type State = SVector<f64, N_STATES>;
+/// Most valve + thruster channels of one system.
+pub const MAX_CHANNELS: usize = 16;
+/// Number of state components for `n` channels.
+pub const fn state_len(n: usize) -> usize {
+    8 + 7 * n
+}
+/// Capacity of the flat state ([`MAX_CHANNELS`] channels).
+pub const MAX_STATES: usize = state_len(MAX_CHANNELS);
+/// The flat state: the first [`Layout::len`] components are used, the rest stay zero.
+pub type State = SVector<f64, MAX_STATES>;
 
 /// Index of the tank liquid mass.
 pub const TANK_LIQUID: usize = 0;
@@ -55,14 +65,6 @@ pub mod channel {
     /// Chip temperature, K.
     pub const CHIP_TEMPERATURE: usize = 4;
 }
-/// Index of the quaternion's first (scalar) component.
-pub const ATTITUDE: usize = 21;
-/// Index of the first body-rate component.
-pub const RATE: usize = 25;
-/// Index of channel 0's expelled mass.
-pub const EXPELLED: usize = 28;
-/// Index of channel 0's impulse.
-pub const IMPULSE: usize = 32;
 
 /// Components of one channel's own integration state (partitioned stepping, see
 /// [`super::simulation`]): `[x, i, m_l, m_v, T_n, expelled, impulse, drawn]`, the last the
@@ -80,71 +82,153 @@ pub mod ch {
     pub const DRAWN: usize = 7;
 }
 
-/// Index of component `offset` of channel `c`.
+/// Index of component `offset` of channel `c` (the same for every layout).
 #[inline]
 pub const fn channel_index(c: usize, offset: usize) -> usize {
     CHANNEL_BASE + CHANNEL_STRIDE * c + offset
 }
 
-/// Human-readable name (with unit) of state component `i`, for error messages.
-pub fn state_name(i: usize) -> String {
-    const CH: [&str; 5] = [
-        "valve.position_m",
-        "valve.current_a",
-        "chamber.liquid_mass_kg",
-        "chamber.vapour_mass_kg",
-        "chamber.chip_temperature_k",
-    ];
-    match i {
-        TANK_LIQUID => "tank.liquid_mass_kg".to_owned(),
-        1..=20 => format!("channel[{}].{}", (i - 1) / 5, CH[(i - 1) % 5]),
-        21..=24 => format!("attitude.quaternion[{}]", i - 21),
-        25..=27 => format!("attitude.rate_rad_s[{}]", i - 25),
-        28..=31 => format!("channel[{}].expelled_mass_kg", i - 28),
-        32..=35 => format!("channel[{}].impulse_n_s", i - 32),
-        _ => format!("state[{i}]"),
+/// Where each component of the flat state sits, for `n` channels (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    channels: usize,
+}
+
+impl Layout {
+    /// The paper's four thrusters.
+    pub const PAPER: Self = Self { channels: 4 };
+
+    /// The layout of `channels` channels (1 to [`MAX_CHANNELS`]; clamped into that range).
+    pub const fn new(channels: usize) -> Self {
+        let channels = if channels == 0 {
+            1
+        } else if channels > MAX_CHANNELS {
+            MAX_CHANNELS
+        } else {
+            channels
+        };
+        Self { channels }
+    }
+
+    /// Number of channels.
+    #[inline]
+    pub const fn channels(self) -> usize {
+        self.channels
+    }
+
+    /// Number of state components used, `8 + 7 n`.
+    #[inline]
+    pub const fn len(self) -> usize {
+        state_len(self.channels)
+    }
+
+    /// Never empty (at least one channel); for clippy's `len` convention.
+    #[inline]
+    pub const fn is_empty(self) -> bool {
+        false
+    }
+
+    /// Index of the quaternion's first (scalar) component, `1 + 5 n`.
+    #[inline]
+    pub const fn attitude(self) -> usize {
+        CHANNEL_BASE + CHANNEL_STRIDE * self.channels
+    }
+
+    /// Index of the first body-rate component.
+    #[inline]
+    pub const fn rate(self) -> usize {
+        self.attitude() + 4
+    }
+
+    /// Index of channel `c`'s expelled mass.
+    #[inline]
+    pub const fn expelled(self, c: usize) -> usize {
+        self.attitude() + 7 + c
+    }
+
+    /// Index of channel `c`'s impulse.
+    #[inline]
+    pub const fn impulse(self, c: usize) -> usize {
+        self.attitude() + 7 + self.channels + c
+    }
+
+    /// Human-readable name (with unit) of state component `i`, for error messages.
+    pub fn state_name(self, i: usize) -> String {
+        const CH: [&str; 5] = [
+            "valve.position_m",
+            "valve.current_a",
+            "chamber.liquid_mass_kg",
+            "chamber.vapour_mass_kg",
+            "chamber.chip_temperature_k",
+        ];
+        let n = self.channels;
+        let a = self.attitude();
+        if i == TANK_LIQUID {
+            "tank.liquid_mass_kg".to_owned()
+        } else if i < a {
+            format!("channel[{}].{}", (i - 1) / 5, CH[(i - 1) % 5])
+        } else if i < a + 4 {
+            format!("attitude.quaternion[{}]", i - a)
+        } else if i < a + 7 {
+            format!("attitude.rate_rad_s[{}]", i - a - 4)
+        } else if i < a + 7 + n {
+            format!("channel[{}].expelled_mass_kg", i - a - 7)
+        } else if i < a + 7 + 2 * n {
+            format!("channel[{}].impulse_n_s", i - a - 7 - n)
+        } else {
+            format!("state[{i}]")
+        }
+    }
+
+    /// Absolute tolerance of each component at `atol_scale = 1`, in the component's unit:
+    /// about 1e-7 of the smallest magnitude that matters (one short pulse into a dry chamber
+    /// holds ~1e-11 kg of vapour and delivers ~1e-6 N s), so that the relative tolerance
+    /// governs everywhere a result is read, down to single pulses.
+    pub fn absolute_tolerance(self) -> State {
+        let mut s = State::zeros();
+        s[TANK_LIQUID] = 1e-10;
+        let ca = channel_absolute_tolerance();
+        for c in 0..self.channels {
+            for k in 0..CHANNEL_STRIDE {
+                s[channel_index(c, k)] = ca[k];
+            }
+            s[self.expelled(c)] = ca[ch::EXPELLED];
+            s[self.impulse(c)] = ca[ch::IMPULSE];
+        }
+        for i in self.attitude()..self.rate() {
+            s[i] = 1e-10;
+        }
+        for i in self.rate()..self.rate() + 3 {
+            s[i] = 1e-11;
+        }
+        s
     }
 }
 
-/// Absolute tolerance of each component at `atol_scale = 1`, in the component's unit: about
-/// 1e-7 of the smallest magnitude that matters (one short pulse into a dry chamber holds
-/// ~1e-11 kg of vapour and delivers ~1e-6 N s), so that the relative tolerance governs
-/// everywhere a result is read, down to single pulses.
-pub fn absolute_tolerance() -> State {
-    let mut s = State::zeros();
-    s[TANK_LIQUID] = 1e-10;
-    for c in 0..CHANNELS {
-        s[channel_index(c, channel::POSITION)] = 1e-13;
-        s[channel_index(c, channel::CURRENT)] = 1e-9;
-        s[channel_index(c, channel::LIQUID)] = 1e-17;
-        s[channel_index(c, channel::VAPOUR)] = 1e-18;
-        s[channel_index(c, channel::CHIP_TEMPERATURE)] = 1e-6;
-        s[EXPELLED + c] = 1e-15;
-        s[IMPULSE + c] = 1e-13;
-    }
-    for i in ATTITUDE..RATE {
-        s[i] = 1e-10;
-    }
-    for i in RATE..RATE + 3 {
-        s[i] = 1e-11;
-    }
-    s
-}
-
-/// [`absolute_tolerance`] for one channel's integration state ([`ChannelVector`]).
+/// The absolute tolerances of one channel's integration state ([`ChannelVector`]) at
+/// `atol_scale = 1` (see [`Layout::absolute_tolerance`]); the drawn mass has the expelled
+/// mass's.
 pub fn channel_absolute_tolerance() -> ChannelVector {
-    let a = absolute_tolerance();
-    let base = channel_index(0, 0);
-    ChannelVector::from([
-        a[base],
-        a[base + 1],
-        a[base + 2],
-        a[base + 3],
-        a[base + 4],
-        a[EXPELLED],
-        a[IMPULSE],
-        a[EXPELLED],
-    ])
+    ChannelVector::from([1e-13, 1e-9, 1e-17, 1e-18, 1e-6, 1e-15, 1e-13, 1e-15])
+}
+
+/// Where a thruster sits and points (eq. (9)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mounting {
+    /// Thrust application point relative to the centre of mass, body axes, m.
+    pub position_m: Vector3<f64>,
+    /// Unit direction of the force on the body (opposite to the exhaust), body axes.
+    pub direction: Vector3<f64>,
+    /// Column of `B` in eq. (9), `d x e`, m.
+    pub torque_arm_m: Vector3<f64>,
+}
+
+impl Mounting {
+    /// A thruster at `position_m` pointing along `direction` (normalised here).
+    pub fn new(position_m: Vector3<f64>, direction: Vector3<f64>) -> Self {
+        let e = direction.normalize();
+        Self { position_m, direction: e, torque_arm_m: position_m.cross(&e) }
+    }
 }
 
 /// The assembled physical model: everything but the controllers' sampled state.
@@ -153,34 +237,29 @@ pub fn channel_absolute_tolerance() -> ChannelVector {
 pub struct Model {
     /// The shared tank.
     pub tank: Tank,
-    /// The valve (identical for the four channels).
-    pub valve: Valve,
-    /// The thruster (identical for the four channels).
-    pub thruster: Thruster,
     /// The spacecraft.
     pub body: RigidBody,
-    /// The thruster layout.
-    pub geometry: ThrusterGeometry,
-    /// The heater drive (the same for each thruster).
-    pub heater: HeaterDrive,
-    /// `B` of eq. (9): column c is `d_c x e_c`, m.
-    torque_matrix: Matrix3x4<f64>,
+    /// The valve + thruster channels, each with its own parameters.
+    channels: Vec<Channel>,
+    /// Where each thruster sits and points.
+    mountings: Vec<Mounting>,
+    layout: Layout,
 }
 
-/// Event functions per channel (see [`Model::channel_events`]).
+/// Event functions per channel (see [`Channel::events`]).
 pub const EVENTS_PER_CHANNEL: usize = 4;
 
 /// The model with the coil voltages and plunger modes held over an interval: an
-/// [`OdeSystem`].
+/// [`OdeSystem`] over the first `S` = [`Layout::len`] components.
 #[derive(Debug, Clone, Copy)]
 pub struct Held<'a> {
     /// The model.
     pub model: &'a Model,
-    /// Coil voltage of each valve over the interval, V.
-    pub voltage_v: [f64; CHANNELS],
+    /// Coil voltage of each valve over the interval, V (the first `n` are used).
+    pub voltage_v: [f64; MAX_CHANNELS],
     /// Plunger modes over the interval (events end it), or `None` to infer them from the
     /// state at every evaluation ([`Valve::rates_constrained`]).
-    pub modes: Option<[PlungerMode; CHANNELS]>,
+    pub modes: Option<[PlungerMode; MAX_CHANNELS]>,
     /// Whether the tank still feeds liquid to the valves (false once it has run dry).
     pub tank_feeds: bool,
 }
@@ -256,12 +335,16 @@ pub struct AttitudeSample {
     pub error_deg: f64,
     /// Torque commanded by the PD law (37), N m (zero when off).
     pub torque_command_n_m: [f64; 3],
+    /// Part of the commanded torque the allocation could not deliver within the thrust
+    /// limits (command minus allocated `B F`), N m (zero when off).
+    pub unmet_torque_n_m: [f64; 3],
     /// Torque the thrusters deliver now (eq. (9)), N m.
     pub torque_n_m: [f64; 3],
 }
 
-/// The whole system at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+/// The whole system at one instant. Serialised with `channels` the list of the
+/// [`Self::channel_count`] channels' samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     /// Simulated time, s.
     pub time_s: f64,
@@ -269,8 +352,10 @@ pub struct Sample {
     pub time_ns: u64,
     /// The tank.
     pub tank: TankSample,
-    /// The four channels.
-    pub channels: [ChannelSample; CHANNELS],
+    /// Number of channels: the first this many of `channel_samples` are filled in.
+    pub channel_count: usize,
+    /// The channels (the first [`Self::channel_count`]; see [`Self::channels`]).
+    pub channel_samples: [ChannelSample; MAX_CHANNELS],
     /// Attitude.
     pub attitude: AttitudeSample,
     /// Total thrust, N.
@@ -283,28 +368,76 @@ pub struct Sample {
     pub mean_specific_impulse_s: f64,
 }
 
+impl Serialize for Sample {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = serializer.serialize_struct("Sample", 9)?;
+        st.serialize_field("time_s", &self.time_s)?;
+        st.serialize_field("time_ns", &self.time_ns)?;
+        st.serialize_field("tank", &self.tank)?;
+        st.serialize_field("channels", self.channels())?;
+        st.serialize_field("attitude", &self.attitude)?;
+        st.serialize_field("total_thrust_n", &self.total_thrust_n)?;
+        st.serialize_field("total_impulse_n_s", &self.total_impulse_n_s)?;
+        st.serialize_field("propellant_expelled_kg", &self.propellant_expelled_kg)?;
+        st.serialize_field("mean_specific_impulse_s", &self.mean_specific_impulse_s)?;
+        st.end()
+    }
+}
+
+impl Sample {
+    /// The channels' samples.
+    #[inline]
+    pub fn channels(&self) -> &[ChannelSample] {
+        &self.channel_samples[..self.channel_count]
+    }
+}
+
 impl Model {
-    /// Assembles the model.
-    pub fn new(
-        tank: Tank,
-        valve: Valve,
-        thruster: Thruster,
-        body: RigidBody,
-        geometry: ThrusterGeometry,
-        heater: HeaterDrive,
-    ) -> Self {
-        let torque_matrix = geometry.torque_matrix();
-        Self { tank, valve, thruster, body, geometry, heater, torque_matrix }
+    /// Assembles the model from its channels and where each thruster sits (the same number
+    /// of each, 1 to [`MAX_CHANNELS`]; more are dropped).
+    pub fn new(tank: Tank, body: RigidBody, channels: Vec<Channel>, mountings: Vec<Mounting>) -> Self {
+        let n = channels.len().min(mountings.len()).clamp(1, MAX_CHANNELS);
+        let mut channels = channels;
+        let mut mountings = mountings;
+        channels.truncate(n);
+        mountings.truncate(n);
+        Self { tank, body, channels, mountings, layout: Layout::new(n) }
     }
 
-    /// `B` of eq. (9), m.
-    pub fn torque_matrix(&self) -> &Matrix3x4<f64> {
-        &self.torque_matrix
+    /// Where each component of the state sits.
+    #[inline]
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// The channels.
+    #[inline]
+    pub fn channels(&self) -> &[Channel] {
+        &self.channels
+    }
+
+    /// Channel `c`.
+    #[inline]
+    pub fn channel(&self, c: usize) -> &Channel {
+        &self.channels[c]
+    }
+
+    /// Channel `c`, to change (a fault).
+    #[inline]
+    pub fn channel_mut(&mut self, c: usize) -> &mut Channel {
+        &mut self.channels[c]
+    }
+
+    /// Where each thruster sits and points.
+    #[inline]
+    pub fn mountings(&self) -> &[Mounting] {
+        &self.mountings
     }
 
     /// The chamber state of channel `c`.
     #[inline]
-    pub fn chamber(y: &State, c: usize) -> ChamberState {
+    pub fn chamber<const S: usize>(y: &SVector<f64, S>, c: usize) -> ChamberState {
         ChamberState {
             liquid_mass_kg: y[channel_index(c, channel::LIQUID)],
             vapour_mass_kg: y[channel_index(c, channel::VAPOUR)],
@@ -314,7 +447,7 @@ impl Model {
 
     /// The valve state of channel `c`.
     #[inline]
-    pub fn valve_state(y: &State, c: usize) -> ValveState {
+    pub fn valve_state<const S: usize>(y: &SVector<f64, S>, c: usize) -> ValveState {
         ValveState {
             position_m: y[channel_index(c, channel::POSITION)],
             current_a: y[channel_index(c, channel::CURRENT)],
@@ -323,14 +456,24 @@ impl Model {
 
     /// The quaternion.
     #[inline]
-    pub fn quaternion(y: &State) -> Vector4<f64> {
-        y.fixed_rows::<4>(ATTITUDE).into_owned()
+    pub fn quaternion<const S: usize>(&self, y: &SVector<f64, S>) -> Vector4<f64> {
+        y.fixed_rows::<4>(self.layout.attitude()).into_owned()
     }
 
     /// The body rate.
     #[inline]
-    pub fn rate(y: &State) -> Vector3<f64> {
-        y.fixed_rows::<3>(RATE).into_owned()
+    pub fn rate<const S: usize>(&self, y: &SVector<f64, S>) -> Vector3<f64> {
+        y.fixed_rows::<3>(self.layout.rate()).into_owned()
+    }
+
+    /// Total impulse of the thrusters, N s.
+    pub fn total_impulse_n_s(&self, y: &State) -> f64 {
+        (0..self.layout.channels).map(|c| y[self.layout.impulse(c)]).sum()
+    }
+
+    /// Total propellant expelled through the nozzles, kg.
+    pub fn total_expelled_kg(&self, y: &State) -> f64 {
+        (0..self.layout.channels).map(|c| y[self.layout.expelled(c)]).sum()
     }
 
     /// The initial state: tank full, chambers dry and evacuated, valves shut with no
@@ -338,11 +481,11 @@ impl Model {
     pub fn initial_state(&self, chip_temperature_k: f64, q0: &Vector4<f64>, omega0: &Vector3<f64>) -> State {
         let mut y = State::zeros();
         y[TANK_LIQUID] = self.tank.params().initial_propellant_kg;
-        for c in 0..CHANNELS {
+        for c in 0..self.layout.channels {
             y[channel_index(c, channel::CHIP_TEMPERATURE)] = chip_temperature_k;
         }
-        y.fixed_rows_mut::<4>(ATTITUDE).copy_from(q0);
-        y.fixed_rows_mut::<3>(RATE).copy_from(omega0);
+        y.fixed_rows_mut::<4>(self.layout.attitude()).copy_from(q0);
+        y.fixed_rows_mut::<3>(self.layout.rate()).copy_from(omega0);
         y
     }
 
@@ -350,22 +493,119 @@ impl Model {
     /// constant in exact arithmetic.
     pub fn propellant_total_kg(&self, y: &State) -> f64 {
         let mut m = y[TANK_LIQUID];
-        for c in 0..CHANNELS {
-            m += self.thruster.propellant_mass_kg(&Self::chamber(y, c)) + y[EXPELLED + c];
+        for (c, ch) in self.channels.iter().enumerate() {
+            m += ch.thruster.propellant_mass_kg(&Self::chamber(y, c)) + y[self.layout.expelled(c)];
         }
         m
     }
 
-    /// The thrust of each channel, N, at state `y`.
-    pub fn thrusts_n(&self, y: &State) -> [f64; CHANNELS] {
-        let mut f = [0.0; CHANNELS];
-        for (c, fc) in f.iter_mut().enumerate() {
-            let p1 = self.thruster.pressure_pa(&Self::chamber(y, c));
-            *fc = self.thruster.nozzle().evaluate(self.thruster.vapour(), p1).thrust_n;
+    /// The thrust of each channel, N, at state `y` (the first `n` entries).
+    pub fn thrusts_n(&self, y: &State) -> [f64; MAX_CHANNELS] {
+        let mut f = [0.0; MAX_CHANNELS];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let th = &ch.thruster;
+            let p1 = th.pressure_pa(&Self::chamber(y, c));
+            f[c] = th.nozzle().evaluate(th.vapour(), p1).thrust_n;
         }
         f
     }
 
+    /// Tank pressure, Pa (0 once the tank is empty of liquid: nothing more is fed).
+    #[inline]
+    pub fn tank_pressure_pa<const S: usize>(&self, y: &SVector<f64, S>) -> f64 {
+        self.tank.pressure_pa(y[TANK_LIQUID].max(0.0))
+    }
+
+    /// Evaluates the right-hand side over the first `S` = [`Layout::len`] components and,
+    /// if `sample` is given, fills in every output. `tank_feeds`: whether the tank still
+    /// feeds liquid (false once it has run dry; it then holds only a residual below the
+    /// location tolerance).
+    #[inline]
+    pub fn evaluate<const S: usize>(
+        &self,
+        y: &SVector<f64, S>,
+        voltage_v: &[f64; MAX_CHANNELS],
+        modes: Option<&[PlungerMode; MAX_CHANNELS]>,
+        tank_feeds: bool,
+        dydt: &mut SVector<f64, S>,
+        mut sample: Option<&mut Sample>,
+    ) {
+        let lay = self.layout;
+        let p_tank = self.tank_pressure_pa(y);
+        let tank_has_liquid = tank_feeds && y[TANK_LIQUID] > 0.0;
+        let mut torque = Vector3::zeros();
+        let mut m1_total = 0.0;
+        for (c, chan) in self.channels.iter().enumerate() {
+            let yc = Self::channel_vector(lay, y, c);
+            let mut dc = ChannelVector::zeros();
+            let mode = modes.map(|m| m[c]);
+            let ch_sample = sample.as_deref_mut().map(|s| &mut s.channel_samples[c]);
+            let f = chan.rates(&yc, voltage_v[c], mode, p_tank, tank_has_liquid, &mut dc, ch_sample);
+            let base = channel_index(c, 0);
+            for k in 0..CHANNEL_STRIDE {
+                dydt[base + k] = dc[k];
+            }
+            dydt[lay.expelled(c)] = dc[ch::EXPELLED];
+            dydt[lay.impulse(c)] = dc[ch::IMPULSE];
+            m1_total += dc[ch::DRAWN];
+            // Eq. (9).
+            torque += self.mountings[c].torque_arm_m * f;
+        }
+        dydt[TANK_LIQUID] = -m1_total;
+        self.body.write_derivatives(y, lay.attitude(), &torque, dydt);
+        if let Some(s) = sample {
+            let n = lay.channels;
+            s.channel_count = n;
+            s.tank = TankSample { pressure_pa: p_tank, propellant_kg: y[TANK_LIQUID] };
+            let q = self.quaternion(y);
+            let w = self.rate(y);
+            let e = quaternion::to_euler_zyx(&q);
+            s.attitude.quaternion = [q[0], q[1], q[2], q[3]];
+            s.attitude.rate_rad_s = [w[0], w[1], w[2]];
+            s.attitude.euler_deg =
+                [e.roll_rad.to_degrees(), e.pitch_rad.to_degrees(), e.yaw_rad.to_degrees()];
+            s.attitude.torque_n_m = [torque[0], torque[1], torque[2]];
+            s.total_thrust_n = s.channel_samples[..n].iter().map(|c| c.thrust_n).sum();
+            s.total_impulse_n_s = (0..n).map(|c| y[lay.impulse(c)]).sum();
+            s.propellant_expelled_kg = (0..n).map(|c| y[lay.expelled(c)]).sum();
+            s.mean_specific_impulse_s = if s.propellant_expelled_kg > 0.0 {
+                s.total_impulse_n_s
+                    / (s.propellant_expelled_kg * crate::thruster::nozzle::STANDARD_GRAVITY_M_S2)
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Channel `c`'s integration state, with nothing drawn yet.
+    #[inline]
+    pub fn channel_vector<const S: usize>(lay: Layout, y: &SVector<f64, S>, c: usize) -> ChannelVector {
+        let base = channel_index(c, 0);
+        ChannelVector::from([
+            y[base],
+            y[base + 1],
+            y[base + 2],
+            y[base + 3],
+            y[base + 4],
+            y[lay.expelled(c)],
+            y[lay.impulse(c)],
+            0.0,
+        ])
+    }
+
+    /// Writes channel `c`'s integration state back (all but the drawn mass).
+    #[inline]
+    pub fn store_channel_vector(&self, y: &mut State, c: usize, v: &ChannelVector) {
+        let base = channel_index(c, 0);
+        for k in 0..CHANNEL_STRIDE {
+            y[base + k] = v[k];
+        }
+        y[self.layout.expelled(c)] = v[ch::EXPELLED];
+        y[self.layout.impulse(c)] = v[ch::IMPULSE];
+    }
+}
+
+impl Channel {
     /// The model-based feed-forward duty for thrust `thrust_n` at tank pressure `p_tank_pa`:
     /// the static inverse of the thruster and valve models.
     ///
@@ -417,104 +657,12 @@ impl Model {
         (needed / full + tau_f).clamp(0.0, 1.0)
     }
 
-    /// Tank pressure, Pa (0 once the tank is empty of liquid: nothing more is fed).
-    #[inline]
-    pub fn tank_pressure_pa(&self, y: &State) -> f64 {
-        self.tank.pressure_pa(y[TANK_LIQUID].max(0.0))
-    }
-
-    /// Evaluates the right-hand side and, if `sample` is given, fills in every output.
-    /// `tank_feeds`: whether the tank still feeds liquid (false once it has run dry; it
-    /// then holds only a residual below the location tolerance).
-    #[inline]
-    pub fn evaluate(
-        &self,
-        y: &State,
-        voltage_v: &[f64; CHANNELS],
-        modes: Option<&[PlungerMode; CHANNELS]>,
-        tank_feeds: bool,
-        dydt: &mut State,
-        mut sample: Option<&mut Sample>,
-    ) {
-        let p_tank = self.tank_pressure_pa(y);
-        let tank_has_liquid = tank_feeds && y[TANK_LIQUID] > 0.0;
-        let mut torque = Vector3::zeros();
-        let mut m1_total = 0.0;
-        for c in 0..CHANNELS {
-            let yc = Self::channel_vector(y, c);
-            let mut dc = ChannelVector::zeros();
-            let mode = modes.map(|m| m[c]);
-            let ch_sample = sample.as_deref_mut().map(|s| &mut s.channels[c]);
-            let f = self.channel_rates(&yc, voltage_v[c], mode, p_tank, tank_has_liquid, &mut dc, ch_sample);
-            let base = channel_index(c, 0);
-            for k in 0..CHANNEL_STRIDE {
-                dydt[base + k] = dc[k];
-            }
-            dydt[EXPELLED + c] = dc[ch::EXPELLED];
-            dydt[IMPULSE + c] = dc[ch::IMPULSE];
-            m1_total += dc[ch::DRAWN];
-            // Eq. (9).
-            torque += self.torque_matrix.column(c) * f;
-        }
-        dydt[TANK_LIQUID] = -m1_total;
-        self.body.write_derivatives(y, ATTITUDE, &torque, dydt);
-        if let Some(s) = sample {
-            s.tank = TankSample { pressure_pa: p_tank, propellant_kg: y[TANK_LIQUID] };
-            let q = Self::quaternion(y);
-            let w = Self::rate(y);
-            let e = quaternion::to_euler_zyx(&q);
-            s.attitude.quaternion = [q[0], q[1], q[2], q[3]];
-            s.attitude.rate_rad_s = [w[0], w[1], w[2]];
-            s.attitude.euler_deg =
-                [e.roll_rad.to_degrees(), e.pitch_rad.to_degrees(), e.yaw_rad.to_degrees()];
-            s.attitude.torque_n_m = [torque[0], torque[1], torque[2]];
-            s.total_thrust_n = s.channels.iter().map(|c| c.thrust_n).sum();
-            s.total_impulse_n_s = (0..CHANNELS).map(|c| y[IMPULSE + c]).sum();
-            s.propellant_expelled_kg = (0..CHANNELS).map(|c| y[EXPELLED + c]).sum();
-            s.mean_specific_impulse_s = if s.propellant_expelled_kg > 0.0 {
-                s.total_impulse_n_s
-                    / (s.propellant_expelled_kg * crate::thruster::nozzle::STANDARD_GRAVITY_M_S2)
-            } else {
-                0.0
-            };
-        }
-    }
-}
-
-impl Model {
-    /// Channel `c`'s integration state, with nothing drawn yet.
-    #[inline]
-    pub fn channel_vector(y: &State, c: usize) -> ChannelVector {
-        let base = channel_index(c, 0);
-        ChannelVector::from([
-            y[base],
-            y[base + 1],
-            y[base + 2],
-            y[base + 3],
-            y[base + 4],
-            y[EXPELLED + c],
-            y[IMPULSE + c],
-            0.0,
-        ])
-    }
-
-    /// Writes channel `c`'s integration state back (all but the drawn mass).
-    #[inline]
-    pub fn store_channel_vector(y: &mut State, c: usize, v: &ChannelVector) {
-        let base = channel_index(c, 0);
-        for k in 0..CHANNEL_STRIDE {
-            y[base + k] = v[k];
-        }
-        y[EXPELLED + c] = v[ch::EXPELLED];
-        y[IMPULSE + c] = v[ch::IMPULSE];
-    }
-
     /// One channel's right-hand side: the valve (mode `mode`, or inferred from the state),
     /// the chamber, the nozzle and the heater at tank pressure `p_tank_pa`. Fills `d`
     /// (including the quadratures) and, if given, the channel's sample; returns the thrust.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub fn channel_rates(
+    pub fn rates(
         &self,
         yc: &ChannelVector,
         voltage_v: f64,
@@ -525,17 +673,26 @@ impl Model {
         sample: Option<&mut ChannelSample>,
     ) -> f64 {
         let heater = &self.thruster.params().heater;
+        let faults = &self.faults;
         let chamber =
             ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
         let p1 = self.thruster.pressure_pa(&chamber);
         let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
         let vs = ValveState { position_m: yc[0], current_a: yc[1] };
-        let vr = match mode {
-            Some(m) => self.valve.rates(&vs, &vin, m),
-            None => self.valve.rates_constrained(&vs, &vin),
+        let vr = if faults.any() {
+            self.faulty_valve_rates(&vs, &vin, mode)
+        } else {
+            match mode {
+                Some(m) => self.valve.rates(&vs, &vin, m),
+                None => self.valve.rates_constrained(&vs, &vin),
+            }
         };
         let m1 = if tank_has_liquid { vr.mass_flow_kg_s } else { 0.0 };
-        let power = self.heater.power_w(heater, chamber.chip_temperature_k);
+        let power = if faults.any() && faults.heater_failed {
+            0.0
+        } else {
+            self.heater.power_w(heater, chamber.chip_temperature_k)
+        };
         let cr = self.thruster.rates_at_pressure(&chamber, p1, m1, power);
         d[channel::POSITION] = vr.velocity_m_s;
         d[channel::CURRENT] = vr.d_current_a_s;
@@ -568,6 +725,29 @@ impl Model {
         cr.nozzle.thrust_n
     }
 
+    /// The valve's rates under the channel's faults ([`crate::faults`]); out of line, so that
+    /// the healthy channel's right-hand side stays as it was.
+    #[cold]
+    #[inline(never)]
+    fn faulty_valve_rates(&self, vs: &ValveState, vin: &ValveInputs, mode: Option<PlungerMode>) -> ValveRates {
+        let f = &self.faults;
+        // An open coil carries no current: the state's current is held at 0 from the fault.
+        let vs = ValveState { current_a: if f.coil_open { 0.0 } else { vs.current_a }, ..*vs };
+        let vin_coil = ValveInputs { voltage_v: if f.coil_open { 0.0 } else { vin.voltage_v }, ..*vin };
+        let mut vr = match (f.plunger, mode) {
+            (PlungerHold::Stuck, _) => self.valve.rates_held(&vs, &vin_coil),
+            (PlungerHold::Free, Some(m)) => self.valve.rates(&vs, &vin_coil, m),
+            (PlungerHold::Free, None) => self.valve.rates_constrained(&vs, &vin_coil),
+        };
+        if f.coil_open {
+            vr.d_current_a_s = 0.0;
+        }
+        if f.leak_gap_m > vs.position_m {
+            vr.mass_flow_kg_s = self.valve.mass_flow_at_kg_s(f.leak_gap_m, vin);
+        }
+        vr
+    }
+
     /// One channel's event functions: where one changes sign, the right-hand side has a kink
     /// or a switch, and the simulator ends the step there.
     /// - `[0]`: the plunger mode's own event ([`Valve::mode_event`]): lift-off, touch-down;
@@ -575,7 +755,39 @@ impl Model {
     /// - `[2]`: `V_tot - V_av`, where the vapour-volume target of (17) saturates;
     /// - `[3]`: the unlimited vaporisation rate of (18), where the no-condensation limit
     ///   starts or stops acting.
-    pub fn channel_events(
+    pub fn events(
+        &self,
+        yc: &ChannelVector,
+        voltage_v: f64,
+        mode: PlungerMode,
+        p_tank_pa: f64,
+    ) -> [f64; EVENTS_PER_CHANNEL] {
+        if self.faults.any() {
+            return self.faulty_events(yc, voltage_v, mode, p_tank_pa);
+        }
+        let th = &self.thruster;
+        let p = th.params();
+        let chamber =
+            ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
+        let p1 = th.pressure_pa(&chamber);
+        let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
+        let vs = ValveState { position_m: yc[0], current_a: yc[1] };
+        let v_av = vaporization::average_vapour_volume_m3(&p.vaporization, chamber.chip_temperature_k, p1);
+        // The valve flow of `rates` (which does not depend on the mode), without the rest.
+        let m1 = self.valve.mass_flow_at_kg_s(vs.position_m, &vin);
+        [
+            self.valve.mode_event(&vs, &vin, mode),
+            p1 - th.vapour().knee_pa(),
+            p.chamber_volume_m3 - v_av,
+            vaporization::unlimited_vaporization_kg_s(p, v_av, th.vapour_volume_m3(&chamber), m1),
+        ]
+    }
+
+    /// [`Self::events`] under the channel's faults: a stuck plunger has no contact events, an
+    /// open coil no current (out of line, like [`Self::faulty_valve_rates`]).
+    #[cold]
+    #[inline(never)]
+    fn faulty_events(
         &self,
         yc: &ChannelVector,
         voltage_v: f64,
@@ -588,20 +800,18 @@ impl Model {
             ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
         let p1 = th.pressure_pa(&chamber);
         let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
-        let vs = ValveState { position_m: yc[0], current_a: yc[1] };
+        let current_a = if self.faults.coil_open { 0.0 } else { yc[1] };
+        let vs = ValveState { position_m: yc[0], current_a };
         let v_av = vaporization::average_vapour_volume_m3(&p.vaporization, chamber.chip_temperature_k, p1);
-        let m1 = self.valve.rates(&vs, &vin, mode).mass_flow_kg_s;
+        let m1 = self.faulty_valve_rates(&vs, &vin, Some(mode)).mass_flow_kg_s;
+        let g_mode =
+            if self.faults.plunger == PlungerHold::Stuck { 1.0 } else { self.valve.mode_event(&vs, &vin, mode) };
         [
-            self.valve.mode_event(&vs, &vin, mode),
+            g_mode,
             p1 - th.vapour().knee_pa(),
             p.chamber_volume_m3 - v_av,
             vaporization::unlimited_vaporization_kg_s(p, v_av, th.vapour_volume_m3(&chamber), m1),
         ]
-    }
-
-    /// Channel `c` on its own ([`crate::system::Channel`]).
-    pub fn channel(&self) -> crate::system::Channel {
-        crate::system::Channel { valve: self.valve, thruster: self.thruster.clone(), heater: self.heater }
     }
 }
 
@@ -709,8 +919,8 @@ impl CurrentReference {
 /// component is the deviation from `current`).
 #[derive(Debug, Clone, Copy)]
 pub struct ChannelHeld<'a> {
-    /// The model.
-    pub model: &'a Model,
+    /// The channel.
+    pub channel: &'a Channel,
     /// Coil voltage, V.
     pub voltage_v: f64,
     /// Plunger mode over the interval, or `None` to infer it from the state.
@@ -741,7 +951,7 @@ impl OdeSystem<CH_STATES> for ChannelHeld<'_> {
         let i_ref = self.current.current_a(t_s);
         let mut y = *z;
         y[channel::CURRENT] += i_ref;
-        self.model.channel_rates(
+        self.channel.rates(
             &y,
             self.voltage_v,
             self.mode,
@@ -754,9 +964,9 @@ impl OdeSystem<CH_STATES> for ChannelHeld<'_> {
     }
 }
 
-impl OdeSystem<N_STATES> for Held<'_> {
+impl<const S: usize> OdeSystem<S> for Held<'_> {
     #[inline]
-    fn rhs(&self, _t_s: f64, y: &State, dydt: &mut State) {
+    fn rhs(&self, _t_s: f64, y: &SVector<f64, S>, dydt: &mut SVector<f64, S>) {
         self.model.evaluate(y, &self.voltage_v, self.modes.as_ref(), self.tank_feeds, dydt, None);
     }
 }

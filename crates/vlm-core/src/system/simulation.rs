@@ -28,20 +28,26 @@ use nalgebra::{Vector3, Vector4};
 use thiserror::Error;
 
 use super::body::BodyStepper;
+use super::channel::Channel;
+use super::coupled::CoupledStepper;
 use super::model::{
-    self, CH_STATES, CHANNELS, ChannelHeld, ChannelVector, CurrentReference, EXPELLED, Held, IMPULSE, Model,
-    N_STATES, Sample, State, TANK_LIQUID, ch,
+    self, CH_STATES, ChannelHeld, ChannelVector, CurrentReference, Held, MAX_CHANNELS, Model, Mounting, Sample,
+    State, TANK_LIQUID, ch,
 };
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, RunSummary, ValveStep};
-use crate::attitude::{EulerZyx, RigidBody, quaternion};
+use crate::attitude::{AllocationMethod, Allocator, EulerZyx, RigidBody, quaternion};
 use crate::control::ThrustPi;
+use crate::faults::{Fault, PlungerHold};
 use crate::integrators::{IntegrationError, Stats, Tolerances};
 use crate::scenario::{Command, Coupling, Scenario, ScenarioError};
 use crate::tank::Tank;
 use crate::thruster::Thruster;
 use crate::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 use crate::valve::{PlungerMode, Valve};
+
+/// Per-channel storage of fixed capacity (the first `n` entries are used).
+type PerChannel<T> = [T; MAX_CHANNELS];
 
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -147,10 +153,10 @@ impl TankOverPeriod {
 #[derive(Clone)]
 struct PeriodSnapshot {
     y: State,
-    steppers: [Stepper<CH_STATES>; CHANNELS],
-    coupled: Option<Stepper<N_STATES>>,
-    step_memory: [[Option<f64>; STEP_MEMORY_SLOTS]; CHANNELS],
-    modes: [PlungerMode; CHANNELS],
+    steppers: Vec<Stepper<CH_STATES>>,
+    coupled: Option<CoupledStepper>,
+    step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
+    modes: PerChannel<PlungerMode>,
     events_located: u64,
     tank_draw_rate_kg_s: f64,
 }
@@ -169,35 +175,45 @@ struct ActiveAttitude {
 pub struct Simulation {
     scenario: Scenario,
     model: Model,
+    /// The channels as the controllers know them (no faults): the feed-forward's model.
+    nominal: Vec<Channel>,
+    /// Number of channels.
+    n: usize,
     y: State,
     period_index: u64,
     n_periods: u64,
     f_pwm_hz: f64,
-    pis: [ThrustPi; CHANNELS],
+    pis: PerChannel<ThrustPi>,
     /// One integrator per channel (partitioned stepping).
-    steppers: [Stepper<CH_STATES>; CHANNELS],
+    steppers: Vec<Stepper<CH_STATES>>,
     /// The rigid body's integrator (error-controlled, after the channels each period).
     body_stepper: BodyStepper,
     /// With `integrator.coupling = "coupled"`: one integrator of the whole state.
-    coupled: Option<Stepper<N_STATES>>,
+    coupled: Option<CoupledStepper>,
     /// Per channel, the first step size that succeeded after each kind of segment start
     /// the last time it occurred ([`SegmentStart`], [`event_slot`]): the PWM loop repeats
     /// itself, so last period's step after (say) the falling edge is the best first guess
     /// for this period's.
-    step_memory: [[Option<f64>; STEP_MEMORY_SLOTS]; CHANNELS],
+    step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
     /// Propellant drawn from the tank per second over the last period, kg/s.
     tank_draw_rate_kg_s: f64,
     /// When the tank ran out of liquid, s (`None`: it has not).
     tank_dry_at_s: Option<f64>,
     next_command: usize,
     attitude_target: Option<Vector4<f64>>,
-    thrust_ref_n: [f64; CHANNELS],
+    thrust_ref_n: PerChannel<f64>,
     /// Open-loop duties, when a duty command is active.
-    open_loop_duty: Option<[f64; CHANNELS]>,
+    open_loop_duty: Option<PerChannel<f64>>,
     torque_cmd_n_m: Vector3<f64>,
-    duty: [f64; CHANNELS],
+    /// The part of `torque_cmd_n_m` the allocation could not deliver, N m.
+    unmet_torque_n_m: Vector3<f64>,
+    /// Torque to thrusts ([`crate::attitude::allocation`]).
+    allocator: Allocator,
+    /// Thrusters taken out of the allocation by an isolated fault.
+    isolated: PerChannel<bool>,
+    duty: PerChannel<f64>,
     /// Plunger modes (hybrid state of the valves).
-    modes: [PlungerMode; CHANNELS],
+    modes: PerChannel<PlungerMode>,
     /// Events located so far.
     events_located: u64,
     record_every: u64,
@@ -220,10 +236,21 @@ impl Simulation {
     pub fn new(scenario: &Scenario) -> Result<Self, SimulationError> {
         scenario.validate().map_err(ScenarioError::from)?;
         let s = scenario.clone();
+        let resolved = s.resolved_thrusters().map_err(ScenarioError::from)?;
+        let channels: Vec<Channel> = resolved
+            .iter()
+            .map(|r| Channel {
+                valve: Valve::new_unchecked(r.valve),
+                thruster: Thruster::new_unchecked(r.thruster.clone()),
+                heater: r.heater_drive,
+                faults: crate::faults::ChannelFaults::default(),
+            })
+            .collect();
+        let mountings: Vec<Mounting> =
+            s.thrusters.iter().map(|t| Mounting::new(t.position(), t.direction_vector())).collect();
+        let n = channels.len();
         let model = Model::new(
             Tank::new_unchecked(s.tank),
-            Valve::new_unchecked(s.valve),
-            Thruster::new_unchecked(s.thruster.clone()),
             RigidBody::new(s.spacecraft.clone()).map_err(|e| {
                 ScenarioError::from(crate::validate::ParameterError::new(
                     "spacecraft",
@@ -231,9 +258,10 @@ impl Simulation {
                     e.to_string(),
                 ))
             })?,
-            s.geometry.clone(),
-            s.heater_drive,
+            channels.clone(),
+            mountings,
         );
+        let allocator = s.allocator().map_err(ScenarioError::from)?;
         let ini = &s.initial;
         let q0 = EulerZyx {
             roll_rad: ini.roll_deg.to_radians(),
@@ -262,34 +290,42 @@ impl Simulation {
         let stepper = Stepper::new(&ip, tol);
         let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
+        let layout = model.layout();
         Ok(Self {
-            pis: [ThrustPi::new(s.valve_control); CHANNELS],
+            pis: [ThrustPi::new(s.valve_control); MAX_CHANNELS],
             initial_propellant_kg: model.propellant_total_kg(&y),
             scenario: s,
             model,
+            nominal: channels,
+            n,
             y,
             period_index: 0,
             n_periods,
             f_pwm_hz,
-            steppers: [stepper.clone(), stepper.clone(), stepper.clone(), stepper],
+            steppers: vec![stepper; n],
             body_stepper: BodyStepper::new(ip.rtol, ip.atol_scale, STEPS_PER_SEGMENT),
             coupled: (ip.coupling == Coupling::Coupled).then(|| {
-                let mut tol = Tolerances::<N_STATES>::uniform(ip.rtol, 0.0);
-                tol.atol = model::absolute_tolerance() * ip.atol_scale;
-                tol.max_step_s = ip.max_step_s;
-                tol.max_steps = STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64);
-                Stepper::new(&ip, tol)
+                CoupledStepper::new(
+                    layout,
+                    &ip,
+                    &(layout.absolute_tolerance() * ip.atol_scale),
+                    ip.max_step_s,
+                    STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64),
+                )
             }),
-            step_memory: [[None; STEP_MEMORY_SLOTS]; CHANNELS],
+            step_memory: [[None; STEP_MEMORY_SLOTS]; MAX_CHANNELS],
             tank_draw_rate_kg_s: 0.0,
             tank_dry_at_s: None,
             next_command: 0,
             attitude_target: None,
-            thrust_ref_n: [0.0; CHANNELS],
+            thrust_ref_n: [0.0; MAX_CHANNELS],
             open_loop_duty: None,
             torque_cmd_n_m: Vector3::zeros(),
-            duty: [0.0; CHANNELS],
-            modes: [PlungerMode::Seated; CHANNELS],
+            unmet_torque_n_m: Vector3::zeros(),
+            allocator,
+            isolated: [false; MAX_CHANNELS],
+            duty: [0.0; MAX_CHANNELS],
+            modes: [PlungerMode::Seated; MAX_CHANNELS],
             events_located: 0,
             record_every,
             valve_steps: Vec::new(),
@@ -328,7 +364,7 @@ impl Simulation {
     /// Integrator counters so far.
     pub fn stats(&self) -> Stats {
         let body =
-            std::iter::once(self.body_stepper.stats()).chain(self.coupled.as_ref().map(Stepper::stats));
+            std::iter::once(self.body_stepper.stats()).chain(self.coupled.as_ref().map(CoupledStepper::stats));
         self.steppers.iter().map(Stepper::stats).chain(body).fold(Stats::default(), |a, b| Stats {
             accepted_steps: a.accepted_steps + b.accepted_steps,
             rejected_steps: a.rejected_steps + b.rejected_steps,
@@ -361,24 +397,39 @@ impl Simulation {
             if cmd.at_s() > t + tol {
                 break;
             }
-            let cmd = cmd.clone();
+            let index = self.next_command;
             self.next_command += 1;
-            match cmd {
+            // A clone (at command times only, not in the periods between).
+            match &self.scenario.commands[index].clone() {
                 Command::Duty { duty, .. } => {
                     self.attitude_target = None;
                     self.finish_attitude();
                     self.open_valve_steps.clear();
                     self.torque_cmd_n_m = Vector3::zeros();
-                    self.thrust_ref_n = [0.0; CHANNELS];
-                    self.open_loop_duty = Some(duty);
-                    self.pis = [ThrustPi::new(self.scenario.valve_control); CHANNELS];
+                    self.unmet_torque_n_m = Vector3::zeros();
+                    self.thrust_ref_n = [0.0; MAX_CHANNELS];
+                    let mut d = [0.0; MAX_CHANNELS];
+                    d[..duty.len()].copy_from_slice(duty);
+                    self.open_loop_duty = Some(d);
+                    self.pis = [ThrustPi::new(self.scenario.valve_control); MAX_CHANNELS];
                     observer.event(t, &format!("open-loop duty {duty:?}"));
+                }
+                &Command::Fault { thruster, fault, isolated, .. } => {
+                    self.apply_fault(thruster, fault);
+                    let note = if isolated {
+                        self.isolate(thruster);
+                        ", isolated: the allocation no longer uses it"
+                    } else {
+                        ""
+                    };
+                    observer.event(t, &format!("fault: thruster {thruster}: {}{note}", fault.describe()));
                 }
                 Command::Thrust { thrust_n, .. } => {
                     self.open_loop_duty = None;
                     self.attitude_target = None;
                     self.finish_attitude();
                     self.torque_cmd_n_m = Vector3::zeros();
+                    self.unmet_torque_n_m = Vector3::zeros();
                     self.open_valve_steps.clear();
                     for (c, f) in thrust_n.iter().enumerate() {
                         if (*f - self.thrust_ref_n[c]).abs() > 0.0 {
@@ -393,10 +444,10 @@ impl Simulation {
                             });
                         }
                     }
-                    self.thrust_ref_n = thrust_n;
+                    self.thrust_ref_n[..thrust_n.len()].copy_from_slice(thrust_n);
                     observer.event(t, &format!("thrust command {thrust_n:?} N"));
                 }
-                Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
+                &Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
                     self.open_loop_duty = None;
                     self.open_valve_steps.clear();
                     self.finish_attitude();
@@ -406,7 +457,7 @@ impl Simulation {
                         yaw_rad: yaw_deg.to_radians(),
                     }
                     .to_quaternion();
-                    let q = Model::quaternion(&self.y);
+                    let q = self.model.quaternion(&self.y);
                     let (axis, angle) = quaternion::to_axis_angle(&quaternion::error(&q, &target));
                     self.attitude_target = Some(target);
                     self.active_attitude = Some(ActiveAttitude {
@@ -438,7 +489,65 @@ impl Simulation {
         self.active_attitude = None;
     }
 
-    fn update_metrics(&mut self, t: f64, thrust: &[f64; CHANNELS]) {
+    /// Puts `fault` on channel `c` from now on ([`crate::faults`]): the model's channel
+    /// changes, the controllers' (nominal) model does not. A stuck plunger is held where it
+    /// is (stuck closed: moved onto the seat; stuck open: moved to its opening), an open
+    /// coil drops its current to zero.
+    fn apply_fault(&mut self, c: usize, fault: Fault) {
+        let pos = model::channel_index(c, model::channel::POSITION);
+        let cur = model::channel_index(c, model::channel::CURRENT);
+        let chan = self.model.channel_mut(c);
+        chan.faults.active = true;
+        match fault {
+            Fault::ValveStuckClosed => {
+                chan.faults.plunger = PlungerHold::Stuck;
+                self.y[pos] = 0.0;
+            }
+            Fault::ValveStuckOpen { position_m } => {
+                chan.faults.plunger = PlungerHold::Stuck;
+                self.y[pos] = position_m.clamp(0.0, chan.valve.params().stroke_m);
+            }
+            Fault::CoilOpenCircuit => {
+                chan.faults.coil_open = true;
+                self.y[cur] = 0.0;
+            }
+            Fault::HeaterFailed => chan.faults.heater_failed = true,
+            Fault::ThroatBlocked { area_factor } => {
+                let mut p = chan.thruster.params().clone();
+                p.throat_area_m2 *= area_factor;
+                chan.thruster = Thruster::new_unchecked(p);
+            }
+            Fault::SeatLeak { gap_m } => chan.faults.leak_gap_m = gap_m,
+        }
+        self.steppers[c].discontinuity();
+        self.step_memory[c] = [None; STEP_MEMORY_SLOTS];
+    }
+
+    /// Takes thruster `c` out of the allocation (fault detection and isolation): its limit
+    /// becomes 0, and the allocator is rebuilt by least squares (the closed form needs all
+    /// four thrusters). At command time only, not in the periods between.
+    fn isolate(&mut self, c: usize) {
+        self.isolated[c] = true;
+        let columns: Vec<_> = self.model.mountings().iter().map(|m| m.torque_arm_m).collect();
+        let ac = &self.scenario.attitude_control;
+        let limits: Vec<f64> = self
+            .scenario
+            .thrusters
+            .iter()
+            .enumerate()
+            .map(|(k, t)| if self.isolated[k] { 0.0 } else { t.max_thrust_n.unwrap_or(ac.max_thrust_n) })
+            .collect();
+        let method = match ac.allocation {
+            AllocationMethod::Auto | AllocationMethod::MinimumThrust => AllocationMethod::LeastSquares,
+            m => m,
+        };
+        // Valid columns and limits (checked with the scenario): least squares takes any.
+        if let Ok(a) = Allocator::new(&columns, &limits, method) {
+            self.allocator = a;
+        }
+    }
+
+    fn update_metrics(&mut self, t: f64, thrust: &[f64; MAX_CHANNELS]) {
         for &i in &self.open_valve_steps {
             let s = &mut self.valve_steps[i];
             let f = thrust[s.channel];
@@ -449,7 +558,7 @@ impl Simulation {
             s.overshoot = s.overshoot.max((f - s.to_n) * step.signum() / step.abs());
         }
         if let Some(a) = &self.active_attitude {
-            let q = Model::quaternion(&self.y);
+            let q = self.model.quaternion(&self.y);
             let qe = quaternion::error(&q, &a.target);
             let (axis, angle) = quaternion::to_axis_angle(&qe);
             let r = &mut self.attitude_responses[a.index];
@@ -477,21 +586,27 @@ impl Simulation {
         observer.sample(&self.sample);
     }
 
-    fn voltages_at_start(&self) -> [f64; CHANNELS] {
-        let v = self.scenario.valve.supply_voltage_v;
-        self.duty.map(|d| if d > 0.0 { v } else { 0.0 })
+    fn voltages_at_start(&self) -> [f64; MAX_CHANNELS] {
+        let mut v = [0.0; MAX_CHANNELS];
+        for (c, chan) in self.model.channels().iter().enumerate() {
+            // An open coil takes no voltage (and its current reference stays at 0 exactly).
+            if self.duty[c] > 0.0 && !chan.faults.coil_open {
+                v[c] = chan.valve.params().supply_voltage_v;
+            }
+        }
+        v
     }
 
-    fn fill_sample(&mut self, t: f64, voltages: &[f64; CHANNELS]) {
+    fn fill_sample(&mut self, t: f64, voltages: &[f64; MAX_CHANNELS]) {
         let mut d = State::zeros();
         let mut sample = self.sample;
         let feeds = self.tank_dry_at_s.is_none_or(|t_dry| t < t_dry);
         self.model.evaluate(&self.y, voltages, Some(&self.modes), feeds, &mut d, Some(&mut sample));
         sample.time_s = t;
         sample.time_ns = Self::time_ns(t);
-        for c in 0..CHANNELS {
-            sample.channels[c].thrust_command_n = self.thrust_ref_n[c];
-            sample.channels[c].duty = self.duty[c];
+        for c in 0..self.n {
+            sample.channel_samples[c].thrust_command_n = self.thrust_ref_n[c];
+            sample.channel_samples[c].duty = self.duty[c];
         }
         let target = self.attitude_target.unwrap_or_else(quaternion::identity);
         let e = quaternion::to_euler_zyx(&target);
@@ -499,9 +614,11 @@ impl Simulation {
         sample.attitude.target_euler_deg =
             [e.roll_rad.to_degrees(), e.pitch_rad.to_degrees(), e.yaw_rad.to_degrees()];
         sample.attitude.error_deg =
-            quaternion::angle_between(&Model::quaternion(&self.y), &target).to_degrees();
+            quaternion::angle_between(&self.model.quaternion(&self.y), &target).to_degrees();
         sample.attitude.torque_command_n_m =
             [self.torque_cmd_n_m[0], self.torque_cmd_n_m[1], self.torque_cmd_n_m[2]];
+        sample.attitude.unmet_torque_n_m =
+            [self.unmet_torque_n_m[0], self.unmet_torque_n_m[1], self.unmet_torque_n_m[2]];
         self.sample = sample;
     }
 
@@ -526,37 +643,44 @@ impl Simulation {
         if let Some(target) = self.attitude_target
             && k.is_multiple_of(u64::from(self.scenario.attitude_control.period_divider))
         {
-            let q = Model::quaternion(&self.y);
-            let w = Model::rate(&self.y);
+            let q = self.model.quaternion(&self.y);
+            let w = self.model.rate(&self.y);
             let ac = &self.scenario.attitude_control;
             self.torque_cmd_n_m = ac.gains.torque(&q, &target, &w);
-            let alloc = self.model.geometry.allocate(&self.torque_cmd_n_m, ac.max_thrust_n);
-            self.thrust_ref_n = [alloc.thrust_n[0], alloc.thrust_n[1], alloc.thrust_n[2], alloc.thrust_n[3]];
+            self.allocate();
         }
         // Valve PI loops (38): measured thrust from the chamber state at t_k.
         let thrust = self.model.thrusts_n(&self.y);
-        let supply = self.scenario.valve.supply_voltage_v;
         let p_tank = self.model.tank_pressure_pa(&self.y);
-        for c in 0..CHANNELS {
+        for c in 0..self.n {
             if let Some(d) = self.open_loop_duty {
                 self.duty[c] = d[c];
                 continue;
             }
+            let nominal = &self.nominal[c];
+            let supply = nominal.valve.params().supply_voltage_v;
             let ff = if self.scenario.valve_control.model_feedforward {
-                supply * self.model.feedforward_duty(self.thrust_ref_n[c], p_tank)
+                supply * nominal.feedforward_duty(self.thrust_ref_n[c], p_tank)
             } else {
                 0.0
             };
             self.duty[c] = self.pis[c].sample(self.thrust_ref_n[c], thrust[c], ff, period_s, supply).duty;
         }
         self.update_metrics(t0, &thrust);
-        self.max_total_thrust_n = self.max_total_thrust_n.max(thrust.iter().sum());
+        self.max_total_thrust_n = self.max_total_thrust_n.max(thrust[..self.n].iter().sum());
         if k.is_multiple_of(self.record_every) {
             self.record(observer, t0);
         }
         self.integrate_period(t0, t1, observer)?;
         self.period_index += 1;
         Ok(())
+    }
+
+    /// The thrust references for the commanded torque, and the torque left unmet.
+    fn allocate(&mut self) {
+        let n = self.n;
+        let outcome = self.allocator.allocate(&self.torque_cmd_n_m, &mut self.thrust_ref_n[..n]);
+        self.unmet_torque_n_m = outcome.unmet_torque_n_m;
     }
 
     /// One PWM period, with the tank running dry located inside it.
@@ -582,7 +706,8 @@ impl Simulation {
         }
         let m_tank0 = self.y[TANK_LIQUID];
         let p_tank = self.model.tank_pressure_pa(&self.y);
-        let most_kg = CHANNELS as f64 * self.model.valve.max_mass_flow_kg_s(p_tank) * (t1 - t0);
+        let most_kg: f64 =
+            self.model.channels().iter().map(|c| c.valve.max_mass_flow_kg_s(p_tank) * (t1 - t0)).sum();
         // (A NaN bound takes the careful path.)
         if most_kg < 0.5 * m_tank0 {
             // The period cannot empty the tank (a factor of 2 for the pressure's rise
@@ -671,22 +796,23 @@ impl Simulation {
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
         let period_s = 1.0 / self.f_pwm_hz;
-        let supply = self.scenario.valve.supply_voltage_v;
-        let mut voltage = [0.0; CHANNELS];
+        let n = self.n;
+        let voltage = self.voltages_at_start();
         // Falling edges, sorted; a duty of 0 has no on-time, a duty of 1 no edge.
-        let mut edges = [(f64::INFINITY, 0usize); CHANNELS];
-        for c in 0..CHANNELS {
-            if self.duty[c] > 0.0 {
-                voltage[c] = supply;
-            }
+        let mut edges = [(f64::INFINITY, 0usize); MAX_CHANNELS];
+        for c in 0..n {
             let te = t0 + self.duty[c] * period_s;
             edges[c] = (if self.duty[c] > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
         }
         // Each channel's own falling edge (infinite: none this period).
-        let falls: [f64; CHANNELS] = std::array::from_fn(|c| edges[c].0);
-        edges.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut falls = [f64::INFINITY; MAX_CHANNELS];
+        for c in 0..n {
+            falls[c] = edges[c].0;
+        }
+        edges[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
+        let edges = &edges[..n];
         if self.coupled.is_some() {
-            return self.integrate_period_coupled(t0, t1, &edges, voltage, dry_at_s, observer);
+            return self.integrate_period_coupled(t0, t1, edges, voltage, dry_at_s, observer);
         }
         // The channels interact within a period only through the tank pressure, which
         // changes by ~1e-5 relative per period: each channel is integrated on its own
@@ -698,21 +824,26 @@ impl Simulation {
             t0_s: t0,
             dry_at_s: if m_tank0 > 0.0 { dry_at_s } else { f64::NEG_INFINITY },
         };
-        let impulse0: [f64; CHANNELS] = std::array::from_fn(|c| self.y[IMPULSE + c]);
-        let mut yc: [ChannelVector; CHANNELS] = std::array::from_fn(|c| Model::channel_vector(&self.y, c));
+        let lay = self.model.layout();
+        let mut impulse0 = [0.0; MAX_CHANNELS];
+        let mut yc = [ChannelVector::zeros(); MAX_CHANNELS];
+        for c in 0..n {
+            impulse0[c] = self.y[lay.impulse(c)];
+            yc[c] = Model::channel_vector(lay, &self.y, c);
+        }
         // The voltages switched on at t0 and the tank model changed: every channel restarts.
         for st in &mut self.steppers {
             st.discontinuity();
         }
         if self.scenario.recorder.pwm_edges {
-            self.integrate_channels_lockstep(t0, t1, &edges, voltage, &tank, &mut yc, m_tank0, observer)?;
+            self.integrate_channels_lockstep(t0, t1, edges, voltage, &tank, &mut yc, m_tank0, observer)?;
         } else {
             // Nothing is read between the period's ends: each channel runs through its own
             // falling edge only, never split at another channel's.
-            for c in 0..CHANNELS {
+            for c in 0..n {
                 let te = falls[c];
                 if te.is_finite() {
-                    self.integrate_channel_named(c, SegmentStart::Period, t0, te, supply, &tank, &mut yc[c])?;
+                    self.integrate_channel_named(c, SegmentStart::Period, t0, te, voltage[c], &tank, &mut yc[c])?;
                     self.integrate_channel_named(
                         c,
                         SegmentStart::FallingEdge,
@@ -736,7 +867,7 @@ impl Simulation {
             }
         }
         self.sync_channels(&yc, m_tank0);
-        let drawn: f64 = yc.iter().map(|v| v[ch::DRAWN]).sum();
+        let drawn: f64 = yc[..n].iter().map(|v| v[ch::DRAWN]).sum();
         self.tank_draw_rate_kg_s = drawn / (t1 - t0);
         self.advance_attitude(t0, t1, &impulse0)?;
         self.check_finite(t1)
@@ -745,11 +876,12 @@ impl Simulation {
     /// Every state component finite at the end of a period, or a failure naming the first
     /// that is not: a non-finite value is never carried on (nor normalised into a valid one).
     fn check_finite(&self, t_s: f64) -> Result<(), SimulationError> {
-        match self.y.iter().position(|v| !v.is_finite()) {
+        let lay = self.model.layout();
+        match self.y.iter().take(lay.len()).position(|v| !v.is_finite()) {
             None => Ok(()),
             Some(i) => Err(SimulationError::Integration {
                 time_s: t_s,
-                component: model::state_name(i),
+                component: lay.state_name(i),
                 value: self.y[i],
                 reason: "the state is not finite at the end of a PWM period".to_owned(),
             }),
@@ -762,14 +894,15 @@ impl Simulation {
         &mut self,
         t0: f64,
         t1: f64,
-        edges: &[(f64, usize); CHANNELS],
-        mut voltage: [f64; CHANNELS],
+        edges: &[(f64, usize)],
+        mut voltage: [f64; MAX_CHANNELS],
         dry_at_s: f64,
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
         let m_tank0 = self.y[TANK_LIQUID];
         let feeds_until = if m_tank0 > 0.0 { dry_at_s } else { f64::NEG_INFINITY };
-        let stroke = self.model.valve.params().stroke_m;
+        let n = self.n;
+        let lay = self.model.layout();
         let mut ta = t0;
         let mut next = 0;
         loop {
@@ -785,13 +918,12 @@ impl Simulation {
                     tank_feeds: ta < feeds_until,
                 };
                 let Some(stepper) = self.coupled.as_mut() else { unreachable!("coupled mode") };
-                stepper.discontinuity();
                 stepper
                     .advance(&sys, ta, tb, &mut self.y)
-                    .map_err(|e| SimulationError::from_integration(&e, model::state_name))?;
-                for c in 0..CHANNELS {
+                    .map_err(|e| SimulationError::from_integration(&e, |i| lay.state_name(i)))?;
+                for (c, chan) in self.model.channels().iter().enumerate() {
                     let i = model::channel_index(c, model::channel::POSITION);
-                    self.y[i] = self.y[i].clamp(0.0, stroke);
+                    self.y[i] = self.y[i].clamp(0.0, chan.valve.params().stroke_m);
                 }
                 ta = tb;
             }
@@ -799,7 +931,7 @@ impl Simulation {
                 break;
             }
             let mut switched = false;
-            while next < CHANNELS && edges[next].0 <= ta {
+            while next < n && edges[next].0 <= ta {
                 voltage[edges[next].1] = 0.0;
                 next += 1;
                 switched = true;
@@ -810,18 +942,19 @@ impl Simulation {
             }
         }
         let p_tank = self.model.tank_pressure_pa(&self.y);
-        for (c, v) in voltage.iter().enumerate() {
+        for (c, v) in voltage.iter().enumerate().take(n) {
+            let chan = self.model.channel(c);
             let chamber = Model::chamber(&self.y, c);
             let inputs = crate::valve::ValveInputs {
                 voltage_v: *v,
                 inlet_pressure_pa: p_tank,
-                outlet_pressure_pa: self.model.thruster.pressure_pa(&chamber),
+                outlet_pressure_pa: chan.thruster.pressure_pa(&chamber),
             };
             let vs = crate::valve::ValveState {
                 position_m: self.y[model::channel_index(c, model::channel::POSITION)],
                 current_a: self.y[model::channel_index(c, model::channel::CURRENT)],
             };
-            self.modes[c] = self.model.valve.classify(&vs, &inputs);
+            self.modes[c] = chan.valve.classify(&vs, &inputs);
         }
         self.tank_draw_rate_kg_s = (m_tank0 - self.y[TANK_LIQUID]) / (t1 - t0);
         self.check_finite(t1)
@@ -834,15 +967,15 @@ impl Simulation {
         &mut self,
         t0: f64,
         t1: f64,
-        edges: &[(f64, usize); CHANNELS],
-        mut voltage: [f64; CHANNELS],
+        edges: &[(f64, usize)],
+        mut voltage: [f64; MAX_CHANNELS],
         tank: &TankOverPeriod,
-        yc: &mut [ChannelVector; CHANNELS],
+        yc: &mut [ChannelVector; MAX_CHANNELS],
         m_tank0: f64,
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
         let mut ta = t0;
-        let mut starts = [SegmentStart::Period; CHANNELS];
+        let mut starts = [SegmentStart::Period; MAX_CHANNELS];
         for &(te, c) in edges {
             if !te.is_finite() {
                 break;
@@ -864,10 +997,10 @@ impl Simulation {
     }
 
     /// Writes the channel states back into the flat state and the tank's liquid.
-    fn sync_channels(&mut self, yc: &[ChannelVector; CHANNELS], m_tank0: f64) {
+    fn sync_channels(&mut self, yc: &[ChannelVector; MAX_CHANNELS], m_tank0: f64) {
         let mut drawn = 0.0;
-        for (c, v) in yc.iter().enumerate() {
-            Model::store_channel_vector(&mut self.y, c, v);
+        for (c, v) in yc.iter().enumerate().take(self.n) {
+            self.model.store_channel_vector(&mut self.y, c, v);
             drawn += v[ch::DRAWN];
         }
         self.y[TANK_LIQUID] = m_tank0 - drawn;
@@ -882,21 +1015,22 @@ impl Simulation {
         &mut self,
         t0: f64,
         t1: f64,
-        impulse0: &[f64; CHANNELS],
+        impulse0: &[f64; MAX_CHANNELS],
     ) -> Result<(), SimulationError> {
         let dt = t1 - t0;
         if dt <= 0.0 {
             return Ok(());
         }
+        let lay = self.model.layout();
         let mut torque = Vector3::zeros();
-        for (c, i0) in impulse0.iter().enumerate() {
-            torque += self.model.torque_matrix().column(c) * ((self.y[IMPULSE + c] - i0) / dt);
+        for (c, m) in self.model.mountings().iter().enumerate() {
+            torque += m.torque_arm_m * ((self.y[lay.impulse(c)] - impulse0[c]) / dt);
         }
-        let mut att = self.y.fixed_rows::<7>(model::ATTITUDE).into_owned();
+        let mut att = self.y.fixed_rows::<7>(lay.attitude()).into_owned();
         self.body_stepper
             .advance(&self.model.body, torque, t0, t1, &mut att)
             .map_err(|e| SimulationError::from_integration(&e, super::body::component_name))?;
-        self.y.fixed_rows_mut::<7>(model::ATTITUDE).copy_from(&att);
+        self.y.fixed_rows_mut::<7>(lay.attitude()).copy_from(&att);
         Ok(())
     }
 
@@ -905,15 +1039,15 @@ impl Simulation {
         &mut self,
         ta: f64,
         tb: f64,
-        voltage: &[f64; CHANNELS],
-        starts: &mut [SegmentStart; CHANNELS],
+        voltage: &[f64; MAX_CHANNELS],
+        starts: &mut [SegmentStart; MAX_CHANNELS],
         tank: &TankOverPeriod,
-        yc: &mut [ChannelVector; CHANNELS],
+        yc: &mut [ChannelVector; MAX_CHANNELS],
     ) -> Result<(), SimulationError> {
         if tb <= ta {
             return Ok(());
         }
-        for c in 0..CHANNELS {
+        for c in 0..self.n {
             let start = std::mem::replace(&mut starts[c], SegmentStart::Split);
             self.integrate_channel_named(c, start, ta, tb, voltage[c], tank, &mut yc[c])?;
         }
@@ -962,9 +1096,9 @@ impl Simulation {
         tank: &TankOverPeriod,
         y: &mut ChannelVector,
     ) -> Result<(), IntegrationError> {
-        let model = &self.model;
+        let chan = self.model.channel(c);
         let held = |mode: Option<PlungerMode>, current: CurrentReference| ChannelHeld {
-            model,
+            channel: chan,
             voltage_v,
             mode,
             p_tank0_pa: tank.p0_pa,
@@ -975,11 +1109,11 @@ impl Simulation {
         };
         // Without event location: from `t` to `tb` with the mode inferred at each evaluation.
         let unlocated = |stepper: &mut Stepper<CH_STATES>, t: f64, y: &mut ChannelVector| {
-            let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
+            let cref = CurrentReference::new(&chan.valve, t, y, voltage_v);
             let mut z = cref.to_deviation(t, y);
             stepper.advance(&held(None, cref), t, tb, &mut z)?;
             *y = cref.to_physical(tb, &z);
-            project_onto_stops(model, y);
+            project_onto_stops(&chan.valve, y);
             Ok::<(), IntegrationError>(())
         };
         let stepper = &mut self.steppers[c];
@@ -996,10 +1130,10 @@ impl Simulation {
             if let Some(h) = slot.and_then(|k| self.step_memory[c][k]) {
                 stepper.set_proposal(h);
             }
-            let cref = CurrentReference::new(&model.valve, t, y, voltage_v);
+            let cref = CurrentReference::new(&chan.valve, t, y, voltage_v);
             let sys = held(Some(mode), cref);
             let events = |t_e: f64, ze: &ChannelVector| {
-                model.channel_events(&cref.to_physical(t_e, ze), voltage_v, mode, sys.tank_pressure_pa(t_e))
+                chan.events(&cref.to_physical(t_e, ze), voltage_v, mode, sys.tank_pressure_pa(t_e))
             };
             let mut z = cref.to_deviation(t, y);
             let hit = stepper.advance_until(&sys, t, tb, &mut z, &events)?;
@@ -1015,7 +1149,7 @@ impl Simulation {
             self.events_located += 1;
             t = te;
             stepper.discontinuity();
-            project_onto_stops(model, y);
+            project_onto_stops(&chan.valve, y);
             mode = classify(&sys, t, y);
             slot = Some(event_slot(mode));
         }
@@ -1028,8 +1162,8 @@ impl Simulation {
     /// The summary of the run so far.
     pub fn summary(&self, wall_time_s: f64) -> RunSummary {
         let y = &self.y;
-        let impulse: f64 = (0..CHANNELS).map(|c| y[IMPULSE + c]).sum();
-        let expelled: f64 = (0..CHANNELS).map(|c| y[EXPELLED + c]).sum();
+        let impulse = self.model.total_impulse_n_s(y);
+        let expelled = self.model.total_expelled_kg(y);
         let stats = self.stats();
         let t = self.time_s();
         let max_opt = |it: &mut dyn Iterator<Item = Option<f64>>| {
@@ -1089,21 +1223,21 @@ fn classify(sys: &ChannelHeld<'_>, t: f64, y: &ChannelVector) -> PlungerMode {
     let vin = crate::valve::ValveInputs {
         voltage_v: sys.voltage_v,
         inlet_pressure_pa: sys.tank_pressure_pa(t),
-        outlet_pressure_pa: sys.model.thruster.pressure_pa(&chamber),
+        outlet_pressure_pa: sys.channel.thruster.pressure_pa(&chamber),
     };
     let vs = crate::valve::ValveState {
         position_m: y[model::channel::POSITION],
         current_a: y[model::channel::CURRENT],
     };
-    sys.model.valve.classify(&vs, &vin)
+    sys.channel.valve.classify(&vs, &vin)
 }
 
 /// Puts the plunger back inside `[0, x_max]`. Inside a step the seat and the stop are
 /// handled by the mode (or, without event location, by [`Valve::rates_constrained`]); a
 /// step that crosses a stop leaves the position a little beyond it (nanometres), where it
 /// would delay the next lift-off. The projection is applied where the integrator restarts.
-fn project_onto_stops(model: &Model, y: &mut ChannelVector) {
-    let stroke = model.valve.params().stroke_m;
+fn project_onto_stops(valve: &Valve, y: &mut ChannelVector) {
+    let stroke = valve.params().stroke_m;
     y[model::channel::POSITION] = y[model::channel::POSITION].clamp(0.0, stroke);
 }
 
@@ -1137,7 +1271,7 @@ mod tests {
         scenario.duration_s = 0.01;
         let mut sim = Simulation::new(&scenario).unwrap();
         sim.step_period(&mut Discard).unwrap();
-        sim.y[model::RATE + 1] = f64::NAN;
+        sim.y[model::Layout::PAPER.rate() + 1] = f64::NAN;
         match sim.step_period(&mut Discard) {
             Err(SimulationError::Integration { time_s, component, value, .. }) => {
                 assert!((0.005..=0.01).contains(&time_s), "{time_s}");

@@ -416,6 +416,22 @@ impl Valve {
         self.rates_with_velocity(s, inputs, v)
     }
 
+    /// The rates with the plunger held where it is (a stuck valve): `x' = 0`, the current
+    /// by eq. (28) and the flow by (30)-(31), (35) at the present opening.
+    #[inline]
+    pub fn rates_held(&self, s: &ValveState, inputs: &ValveInputs) -> ValveRates {
+        self.rates_with_velocity(s, inputs, 0.0)
+    }
+
+    /// The liquid flow (35) through an opening of `x_m`, kg/s, for the pressures `inputs`.
+    #[inline]
+    pub fn mass_flow_at_kg_s(&self, x_m: f64, inputs: &ValveInputs) -> f64 {
+        // The same operations, in the same order, as `rates`: the same bits.
+        let dp = self.plate_pressure_drop_pa(inputs);
+        let q = self.quasi_steady_velocity_m_s(x_m, dp) * self.outlet_area_m2(x_m);
+        self.params.liquid_density_kg_m3 * q
+    }
+
     #[inline]
     fn rates_with_velocity(&self, s: &ValveState, inputs: &ValveInputs, v: f64) -> ValveRates {
         let p = &self.params;
