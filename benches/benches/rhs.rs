@@ -1,11 +1,11 @@
 //! `rhs`: one evaluation of the full system's right-hand side (36 states, four channels in
 //! operation).
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::SVector;
 use std::hint::black_box;
 use vlm_benches::paper_slice;
 use vlm_core::integrators::OdeSystem;
 use vlm_core::system::Simulation;
-use nalgebra::SVector;
 use vlm_core::system::model::{Held, MAX_CHANNELS, state_len};
 use vlm_core::system::simulation::Discard;
 

@@ -44,7 +44,6 @@ STATE_TOPICS = [
     "/attitude",
     "/control",
     "/totals",
-    "/tf",
 ]
 VALVE_TOPICS = [f"/valve/{c}" for c in range(4)]
 EXIT_USAGE = 2
@@ -211,6 +210,8 @@ def test_message_counts_equal_the_summary_statistics(short_run: Run) -> None:
     # 100 Hz over 3 s: t = 0, 0.01, ..., 2.99 s and the final sample at 3 s.
     for topic in STATE_TOPICS + VALVE_TOPICS:
         assert counts[topic] == 301, topic
+    # /tf: the attitude with every sample and each of the four thruster frames once at t = 0.
+    assert counts["/tf"] == 301 + 4
     assert stats.message_start_time == 0
     assert stats.message_end_time == 3_000_000_000
     assert stats.attachment_count == 1
@@ -235,7 +236,7 @@ def test_every_topic_has_a_schema_that_its_messages_follow(short_run: Run) -> No
         if m.topic not in seen:
             seen.add(m.topic)
         check_value(m.data, log.schemas[m.schema_name], m.topic)
-    assert seen == set(STATE_TOPICS + VALVE_TOPICS + ["/log"])
+    assert seen == set(STATE_TOPICS + VALVE_TOPICS + ["/log", "/tf"])
 
 
 def test_log_times_are_simulated_ns_non_decreasing_per_channel(short_run: Run) -> None:
@@ -260,7 +261,12 @@ def test_tf_is_a_foxglove_frame_transform_of_the_attitude(short_run: Run) -> Non
     log = short_run.log
     schema = log.schemas["foxglove.FrameTransform"]
     assert set(schema["properties"]) == {"timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"}
-    tfs = log.topic("/tf")
+    everything = log.topic("/tf")
+    # The layout: each thruster's frame in the body frame, once at t = 0 (first on /tf).
+    frames = [m for m in everything if m.data["parent_frame_id"] == "body"]
+    assert [f.data["child_frame_id"] for f in frames] == [f"thruster_{c}" for c in range(4)]
+    assert all(f.log_time == 0 for f in frames)
+    tfs = [m for m in everything if m.data["parent_frame_id"] != "body"]
     attitudes = {m.log_time: m.data for m in log.topic("/attitude")}
     assert all(m.schema_name == "foxglove.FrameTransform" for m in tfs)
     for m in tfs:

@@ -36,8 +36,9 @@ After a numerical failure or Ctrl-C the finished log of what was simulated is ke
 <OUT stem>.partial.mcap (ending with an error or warning on /log) and OUT is left as it was.
 Without -o the log goes to out/<scenario name>.mcap (out/ is created).
 
-Topics: /tank, /thruster/0..3, /valve/0..3, /attitude, /control, /totals, /tf
-(foxglove.FrameTransform, inertial -> body), /log (foxglove.Log). Log time is simulated
+Topics: /tank, /thruster/<c> and /valve/<c> for each thruster c, /attitude, /control, /totals, /tf
+(foxglove.FrameTransform: inertial -> body, and body -> thruster_<c> once at t = 0), /log
+(foxglove.Log). Log time is simulated
 time in ns from 0.
 
 Exit codes: 0 success, 1 simulation failed, 2 bad input or usage, 130 Ctrl-C.";

@@ -614,14 +614,13 @@ mod tests {
     /// side's sends then fail instead of blocking.
     #[test]
     fn a_write_error_stops_the_log_writer_and_is_reported() {
-        let start =
-            LogStart {
-                metadata: BTreeMap::new(),
-                scenario_json: "{}",
-                start_unix_ns: 0,
-                source: "test",
-                thrusters: vec![([0.0; 3], [1.0, 0.0, 0.0]); 4],
-            };
+        let start = LogStart {
+            metadata: BTreeMap::new(),
+            scenario_json: "{}",
+            start_unix_ns: 0,
+            source: "test",
+            thrusters: vec![([0.0; 3], [1.0, 0.0, 0.0]); 4],
+        };
         let out = FillsUp { inner: io::Cursor::new(Vec::new()), room: 200_000 };
         let mut log = McapLog::with_writer(out, &start).expect("the header fits");
         let failed = AtomicBool::new(false);

@@ -118,8 +118,12 @@ fn old_geometry_field_gets_its_rewrite() {
     let o = vlm(&["check", "old.json"], &dir);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    for n in ["old.json", "geometry", "replaced by `thrusters`", r#"{"position_m": [0.025,0.02,0.07], "direction": [-1,0,0]}"#]
-    {
+    for n in [
+        "old.json",
+        "geometry",
+        "replaced by `thrusters`",
+        r#"{"position_m": [0.025,0.02,0.07], "direction": [-1,0,0]}"#,
+    ] {
         assert!(err.contains(n), "message does not name `{n}`: {err}");
     }
     // The rewrite, pasted in place of `geometry`, is a valid scenario.
@@ -327,6 +331,39 @@ fn shipped_scenarios_are_valid() {
     let printed = stdout(&vlm(&["scenario", "paper"], &root));
     let shipped = fs::read_to_string(root.join("scenarios/paper.json")).unwrap();
     assert_eq!(printed, shipped);
+}
+
+/// Every shipped layout runs from the CLI, with one thruster and valve topic per thruster
+/// and each thruster's frame on /tf.
+#[test]
+fn shipped_layouts_run_with_a_topic_pair_per_thruster() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for (name, n) in [
+        ("one_thruster", 1),
+        ("two_thruster_yaw_couple", 2),
+        ("six_thrusters", 6),
+        ("eight_thrusters_dispersion_fault", 8),
+    ] {
+        let dir = temp_dir(name);
+        let text = fs::read_to_string(root.join(format!("scenarios/{name}.json"))).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["duration_s"] = 0.5.into();
+        fs::write(dir.join("s.json"), v.to_string()).unwrap();
+        let o = vlm(&["run", "s.json", "-o", "s.mcap", "--quiet"], &dir);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+        let (_, messages, _) = read_log(&dir.join("s.mcap"));
+        let topics: std::collections::BTreeSet<&str> = messages.iter().map(|m| m.0.as_str()).collect();
+        for c in 0..n {
+            assert!(topics.contains(format!("/thruster/{c}").as_str()), "{name}: {topics:?}");
+            assert!(topics.contains(format!("/valve/{c}").as_str()), "{name}: {topics:?}");
+        }
+        assert!(!topics.contains(format!("/thruster/{n}").as_str()), "{name}");
+        let frames = messages.iter().filter(|m| m.0 == "/tf" && m.3["parent_frame_id"] == "body").count();
+        assert_eq!(frames, n, "{name}");
+        let control = messages.iter().find(|m| m.0 == "/control").unwrap();
+        assert_eq!(control.3["thrust_command_n"].as_array().unwrap().len(), n, "{name}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 /// A message read back: topic, sequence, log time, the decoded JSON.

@@ -51,7 +51,9 @@ impl Fault {
     /// The offending field under `prefix`.
     pub fn validate(&self, prefix: &str, stroke_m: f64) -> Result<(), ParameterError> {
         match *self {
-            Self::ValveStuckOpen { position_m } => validate::in_range(prefix, "position_m", position_m, 0.0, stroke_m),
+            Self::ValveStuckOpen { position_m } => {
+                validate::in_range(prefix, "position_m", position_m, 0.0, stroke_m)
+            }
             Self::ThroatBlocked { area_factor } => {
                 validate::positive(prefix, "area_factor", area_factor)?;
                 validate::in_range(prefix, "area_factor", area_factor, 0.0, 1.0)

@@ -58,7 +58,11 @@ fn slot_flow_kg_s(sc: &Scenario, h_m: f64, dp_pa: f64) -> f64 {
 fn a_valve_stuck_closed_passes_nothing_while_its_coil_still_switches() {
     let sc = scenario(1.0, vec![duty(0.0, [0.9, 0.0, 0.0, 0.0]), fault(0.5, 0, Fault::ValveStuckClosed)]);
     let k = run(&sc);
-    assert!(k.events.iter().any(|(t, m)| *t == 0.5 && m.contains("thruster 0: valve stuck closed")), "{:?}", k.events);
+    assert!(
+        k.events.iter().any(|(t, m)| *t == 0.5 && m.contains("thruster 0: valve stuck closed")),
+        "{:?}",
+        k.events
+    );
     let before = k.samples.iter().filter(|s| s.time_s > 0.3 && s.time_s < 0.5);
     assert!(before.clone().all(|s| s.channels()[0].valve_mass_flow_kg_s > 0.0));
     let after: Vec<&Sample> = k.samples.iter().filter(|s| s.time_s >= 0.5).collect();
@@ -86,7 +90,12 @@ fn a_valve_stuck_open_passes_what_its_opening_and_the_pressures_allow() {
         let dp = s.tank.pressure_pa - c.chamber_pressure_pa;
         let truth = slot_flow_kg_s(&sc, h, dp);
         // Closed form against the valve model's own arithmetic: round-off (1e-12 relative).
-        assert!((c.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth, "t = {}: {} vs {truth}", s.time_s, c.valve_mass_flow_kg_s);
+        assert!(
+            (c.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth,
+            "t = {}: {} vs {truth}",
+            s.time_s,
+            c.valve_mass_flow_kg_s
+        );
         for other in [0, 2, 3] {
             assert_eq!(s.channels()[other].valve_mass_flow_kg_s, 0.0);
         }
@@ -126,8 +135,8 @@ fn a_failed_heater_lets_the_chip_cool_by_eq_23_without_power() {
     let t0 = k.samples.iter().find(|s| s.time_s == t_f).unwrap().channels()[2].chip_temperature_k;
     let mut checked = 0;
     for s in k.samples.iter().filter(|s| s.time_s > t_f) {
-        let truth =
-            h.ambient_temperature_k + (t0 - h.ambient_temperature_k) * (-(s.time_s - t_f) / h.time_constant_s).exp();
+        let truth = h.ambient_temperature_k
+            + (t0 - h.ambient_temperature_k) * (-(s.time_s - t_f) / h.time_constant_s).exp();
         // The integrator's tolerance: rtol 1e-6 of ~400 K is 4e-4 K; limit 1e-3 K.
         assert!((s.channels()[2].chip_temperature_k - truth).abs() < 1e-3, "t = {}", s.time_s);
         assert_eq!(s.channels()[2].heater_power_w, 0.0);
@@ -148,16 +157,29 @@ fn a_blocked_throat_passes_less_vapour_at_the_same_chamber_pressure() {
     // of p1 (flow-consistent exhaust), so the ratio is compared at the same p1 via the
     // thruster's own law for the unblocked and blocked throats.
     let factor = 0.5;
-    let sc = scenario(4.0, vec![duty(0.0, [0.3, 0.3, 0.0, 0.0]), fault(2.0, 0, Fault::ThroatBlocked { area_factor: factor })]);
+    let sc = scenario(
+        4.0,
+        vec![duty(0.0, [0.3, 0.3, 0.0, 0.0]), fault(2.0, 0, Fault::ThroatBlocked { area_factor: factor })],
+    );
     let k = run(&sc);
     let last = k.samples.last().unwrap();
     let (a, b) = (&last.channels()[0], &last.channels()[1]);
     // Same duty, same valve, same tank: the blocked chamber holds a higher pressure.
-    assert!(a.chamber_pressure_pa > 1.2 * b.chamber_pressure_pa, "{} vs {}", a.chamber_pressure_pa, b.chamber_pressure_pa);
+    assert!(
+        a.chamber_pressure_pa > 1.2 * b.chamber_pressure_pa,
+        "{} vs {}",
+        a.chamber_pressure_pa,
+        b.chamber_pressure_pa
+    );
     let th = vlm_core::thruster::Thruster::new(sc.thruster.clone()).unwrap();
     let m3_open = th.nozzle().mass_flow_kg_s(th.vapour(), a.chamber_pressure_pa);
     // The logged flow at that pressure is the area factor times the open throat's (round-off).
-    assert!((a.nozzle_mass_flow_kg_s - factor * m3_open).abs() <= 1e-12 * m3_open, "{} vs {}", a.nozzle_mass_flow_kg_s, factor * m3_open);
+    assert!(
+        (a.nozzle_mass_flow_kg_s - factor * m3_open).abs() <= 1e-12 * m3_open,
+        "{} vs {}",
+        a.nozzle_mass_flow_kg_s,
+        factor * m3_open
+    );
 }
 
 #[test]

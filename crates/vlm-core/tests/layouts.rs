@@ -47,7 +47,9 @@ fn per_thruster_overrides_merge_onto_the_shared_parameters() {
     base.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![1e-3; 4] }];
     let mut same = base.clone();
     same.thrusters[1].thruster.insert("throat_area_m2".into(), base.thruster.throat_area_m2.into());
-    same.thrusters[2].thruster.insert("heater".into(), serde_json::json!({"gain_k_w_s": base.thruster.heater.gain_k_w_s}));
+    same.thrusters[2]
+        .thruster
+        .insert("heater".into(), serde_json::json!({"gain_k_w_s": base.thruster.heater.gain_k_w_s}));
     let run = |sc: &Scenario| {
         let mut k = Keep::default();
         Simulation::new(sc).unwrap().run(&mut k).unwrap();

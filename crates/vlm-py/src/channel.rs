@@ -114,13 +114,22 @@ pub struct PyChannelModel {
 #[allow(clippy::unused_self, clippy::too_many_arguments)]
 #[pymethods]
 impl PyChannelModel {
-    /// The channel of `scenario` (its valve, thruster and heater drive parameters).
+    /// Channel `thruster` of `scenario` (its valve, thruster and heater drive parameters,
+    /// with that thruster's overrides merged in).
     #[new]
-    fn new(scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
+    #[pyo3(signature = (scenario, thruster = 0))]
+    fn new(scenario: &Bound<'_, PyScenario>, thruster: usize) -> PyResult<Self> {
         let scenario = scenario.get();
         let sim = Simulation::new(&scenario.inner).map_err(RunError::from)?;
+        let n = sim.model().channels().len();
+        if thruster >= n {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "thruster = {thruster}: must be an index into the scenario's thrusters, 0 to {}",
+                n - 1
+            )));
+        }
         Ok(Self {
-            channel: sim.model().channel(),
+            channel: sim.model().channel(thruster).clone(),
             chip_temperature_k: scenario.inner.initial.chip_temperature_k,
         })
     }

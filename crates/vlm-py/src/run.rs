@@ -58,8 +58,9 @@ struct Recorded {
 }
 
 fn record(scenario: &Scenario, cancel: &AtomicBool) -> Result<Recorded, RunError> {
-    let layout =
-        Layout::of(&Sample::default()).map_err(|e| RunError::Simulation(format!("recorder: {e}")))?;
+    // The column names of a sample with this scenario's channels.
+    let template = Sample { channel_count: scenario.thrusters.len(), ..Sample::default() };
+    let layout = Layout::of(&template).map_err(|e| RunError::Simulation(format!("recorder: {e}")))?;
     let mut recorder = Recorder {
         cancel,
         layout,

@@ -112,7 +112,7 @@ pub fn merge(base: &mut Value, over: &Value) {
             let tag_differs = matches!((b.get("mode"), o.get("mode")), (Some(x), Some(y)) if x != y);
             let other_variant = o.len() == 1 && b.len() == 1 && o.keys().next() != b.keys().next();
             if tag_differs || other_variant {
-                *b = o.clone();
+                b.clone_from(o);
                 return;
             }
             for (k, v) in o {
@@ -124,7 +124,7 @@ pub fn merge(base: &mut Value, over: &Value) {
                 }
             }
         }
-        (b, o) => *b = o.clone(),
+        (b, o) => b.clone_from(o),
     }
 }
 
@@ -150,7 +150,8 @@ fn resolve_one<T: Clone + Serialize + for<'de> Deserialize<'de>>(
     merge(&mut v, &Value::Object(over.clone()));
     serde_path_to_error::deserialize(&v).map_err(|e| {
         let inner = e.path().to_string();
-        let field = if inner == "." || inner.is_empty() { prefix.to_owned() } else { format!("{prefix}.{inner}") };
+        let field =
+            if inner == "." || inner.is_empty() { prefix.to_owned() } else { format!("{prefix}.{inner}") };
         OverrideError { field, message: e.inner().to_string() }
     })
 }

@@ -20,8 +20,8 @@ pub use layout::{
 };
 
 use crate::attitude::{AllocationMethod, Allocator, AttitudeError, AttitudePd, RigidBodyParams};
-use crate::faults::Fault;
 use crate::control::{HeaterDrive, ThrustPiParams};
+use crate::faults::Fault;
 use crate::integrators::rk4;
 use crate::saturation::SaturationCurve;
 
@@ -266,8 +266,11 @@ impl Scenario {
             .iter()
             .map(|t| crate::system::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
             .collect();
-        let limits: Vec<f64> =
-            self.thrusters.iter().map(|t| t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n)).collect();
+        let limits: Vec<f64> = self
+            .thrusters
+            .iter()
+            .map(|t| t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n))
+            .collect();
         Allocator::new(&columns, &limits, self.attitude_control.allocation).map_err(|e| {
             ParameterError::new(
                 "attitude_control.allocation",
@@ -773,7 +776,7 @@ impl Scenario {
                 validate::in_range(&prefix, &format!("direction[{k}]"), *v, -1e6, 1e6)?;
             }
             let norm = t.direction_vector().norm();
-            if !(norm > 1e-9) {
+            if norm.is_nan() || norm <= 1e-9 {
                 return Err(ParameterError::new(
                     validate::path(&prefix, "direction"),
                     format!("{:?}", t.direction),

@@ -28,11 +28,11 @@ use serde::Serialize;
 
 use super::channel::Channel;
 use crate::attitude::{RigidBody, quaternion};
+use crate::faults::PlungerHold;
 use crate::integrators::{OdeSystem, roots};
 use crate::tank::Tank;
 use crate::thruster::ChamberState;
 use crate::thruster::vaporization;
-use crate::faults::PlungerHold;
 use crate::valve::{PlungerMode, Valve, ValveInputs, ValveRates, ValveState};
 
 /// Most valve + thruster channels of one system.
@@ -729,7 +729,12 @@ impl Channel {
     /// the healthy channel's right-hand side stays as it was.
     #[cold]
     #[inline(never)]
-    fn faulty_valve_rates(&self, vs: &ValveState, vin: &ValveInputs, mode: Option<PlungerMode>) -> ValveRates {
+    fn faulty_valve_rates(
+        &self,
+        vs: &ValveState,
+        vin: &ValveInputs,
+        mode: Option<PlungerMode>,
+    ) -> ValveRates {
         let f = &self.faults;
         // An open coil carries no current: the state's current is held at 0 from the fault.
         let vs = ValveState { current_a: if f.coil_open { 0.0 } else { vs.current_a }, ..*vs };
@@ -804,8 +809,11 @@ impl Channel {
         let vs = ValveState { position_m: yc[0], current_a };
         let v_av = vaporization::average_vapour_volume_m3(&p.vaporization, chamber.chip_temperature_k, p1);
         let m1 = self.faulty_valve_rates(&vs, &vin, Some(mode)).mass_flow_kg_s;
-        let g_mode =
-            if self.faults.plunger == PlungerHold::Stuck { 1.0 } else { self.valve.mode_event(&vs, &vin, mode) };
+        let g_mode = if self.faults.plunger == PlungerHold::Stuck {
+            1.0
+        } else {
+            self.valve.mode_event(&vs, &vin, mode)
+        };
         [
             g_mode,
             p1 - th.vapour().knee_pa(),

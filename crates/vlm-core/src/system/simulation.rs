@@ -31,8 +31,8 @@ use super::body::BodyStepper;
 use super::channel::Channel;
 use super::coupled::CoupledStepper;
 use super::model::{
-    self, CH_STATES, ChannelHeld, ChannelVector, CurrentReference, Held, MAX_CHANNELS, Model, Mounting, Sample,
-    State, TANK_LIQUID, ch,
+    self, CH_STATES, ChannelHeld, ChannelVector, CurrentReference, Held, MAX_CHANNELS, Model, Mounting,
+    Sample, State, TANK_LIQUID, ch,
 };
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, RunSummary, ValveStep};
@@ -363,8 +363,8 @@ impl Simulation {
 
     /// Integrator counters so far.
     pub fn stats(&self) -> Stats {
-        let body =
-            std::iter::once(self.body_stepper.stats()).chain(self.coupled.as_ref().map(CoupledStepper::stats));
+        let body = std::iter::once(self.body_stepper.stats())
+            .chain(self.coupled.as_ref().map(CoupledStepper::stats));
         self.steppers.iter().map(Stepper::stats).chain(body).fold(Stats::default(), |a, b| Stats {
             accepted_steps: a.accepted_steps + b.accepted_steps,
             rejected_steps: a.rejected_steps + b.rejected_steps,
@@ -538,8 +538,9 @@ impl Simulation {
             .map(|(k, t)| if self.isolated[k] { 0.0 } else { t.max_thrust_n.unwrap_or(ac.max_thrust_n) })
             .collect();
         let method = match ac.allocation {
-            AllocationMethod::Auto | AllocationMethod::MinimumThrust => AllocationMethod::LeastSquares,
-            m => m,
+            AllocationMethod::Auto | AllocationMethod::MinimumThrust | AllocationMethod::LeastSquares => {
+                AllocationMethod::LeastSquares
+            }
         };
         // Valid columns and limits (checked with the scenario): least squares takes any.
         if let Ok(a) = Allocator::new(&columns, &limits, method) {
@@ -800,14 +801,14 @@ impl Simulation {
         let voltage = self.voltages_at_start();
         // Falling edges, sorted; a duty of 0 has no on-time, a duty of 1 no edge.
         let mut edges = [(f64::INFINITY, 0usize); MAX_CHANNELS];
-        for c in 0..n {
-            let te = t0 + self.duty[c] * period_s;
-            edges[c] = (if self.duty[c] > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
+        for (c, (e, &d)) in edges.iter_mut().zip(&self.duty).take(n).enumerate() {
+            let te = t0 + d * period_s;
+            *e = (if d > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
         }
         // Each channel's own falling edge (infinite: none this period).
         let mut falls = [f64::INFINITY; MAX_CHANNELS];
-        for c in 0..n {
-            falls[c] = edges[c].0;
+        for (f, e) in falls.iter_mut().zip(&edges).take(n) {
+            *f = e.0;
         }
         edges[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
         let edges = &edges[..n];
@@ -843,7 +844,15 @@ impl Simulation {
             for c in 0..n {
                 let te = falls[c];
                 if te.is_finite() {
-                    self.integrate_channel_named(c, SegmentStart::Period, t0, te, voltage[c], &tank, &mut yc[c])?;
+                    self.integrate_channel_named(
+                        c,
+                        SegmentStart::Period,
+                        t0,
+                        te,
+                        voltage[c],
+                        &tank,
+                        &mut yc[c],
+                    )?;
                     self.integrate_channel_named(
                         c,
                         SegmentStart::FallingEdge,
@@ -1200,6 +1209,11 @@ impl Simulation {
                 &mut self.attitude_responses.iter().map(|r| r.settling_time_s),
             ),
             attitude_overshoot_max: self.attitude_responses.iter().map(|r| r.overshoot).fold(0.0, f64::max),
+            attitude_final_error_max_deg: if self.attitude_responses.is_empty() {
+                f64::NAN
+            } else {
+                self.attitude_responses.iter().map(|r| r.final_error_deg).fold(0.0, f64::max)
+            },
             attitude_responses: self.attitude_responses.clone(),
             steps: stats.accepted_steps,
             rejected_steps: stats.rejected_steps,

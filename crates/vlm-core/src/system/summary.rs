@@ -77,6 +77,9 @@ pub struct RunSummary {
     pub attitude_settling_time_max_s: f64,
     /// Largest attitude overshoot, fraction.
     pub attitude_overshoot_max: f64,
+    /// Largest final error of the attitude commands (each at the next command or the
+    /// end), deg; NaN without attitude commands.
+    pub attitude_final_error_max_deg: f64,
     /// Accepted integrator steps.
     pub steps: u64,
     /// Rejected integrator steps.
