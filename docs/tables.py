@@ -716,6 +716,84 @@ def coupled_reference(v: Values, runs: Runs) -> None:
     )
 
 
+def measured_data(v: Values) -> None:
+    """Section 9: the model against the measured chips of data/measured_chips.json."""
+    import vlm.measured
+
+    rows = vlm.measured.compare()
+    heater = vlm.Scenario.paper().get("thruster.heater")
+    g_w_k = 1.0 / (heater["gain_k_w_s"] * heater["time_constant_s"])
+    power_rows = []
+    flow_rows = []
+    for r in rows:
+        t = r["temperature_k"]
+        loss_23 = g_w_k * ((t if t is not None else 423.0) - heater["ambient_temperature_k"])
+        power_rows.append(
+            [
+                r["name"],
+                f"{r['inlet_pressure_pa'] / 1e5:.2f}",
+                f"{r['mass_flow_kg_s'] * 1e6:.2f}",
+                f"{r['loss_w']:.2f}",
+                f"{r['model_liquid_w']:.3f} + {r['model_latent_w']:.3f} + {r['model_superheat_w']:.3f}",
+                f"{r['model_heater_power_w']:.2f}",
+                f"{r['heater_power_w']:.2f}",
+                f"{r['heater_power_error'] * 100:+.1f} %",
+                f"{loss_23:.3f}" + ("" if t is not None else " (at 423 K)"),
+            ]
+        )
+        flow_rows.append(
+            [
+                r["name"],
+                f"{r['throat_area_m2'] * 1e12:.0f}",
+                f"{r['inlet_pressure_pa'] / 1e5:.2f}",
+                f"{r['model_mass_flow_kg_s'] * 1e6:.2f}",
+                f"{r['mass_flow_kg_s'] * 1e6:.2f}",
+                f"{r['mass_flow_ratio']:.2f}",
+                f"{r['pressure_for_measured_flow_pa'] / 1e5:.2f}",
+            ]
+        )
+    v["measured_power"] = table(
+        [
+            "chip",
+            "inlet pressure (bar)",
+            "measured flow (mg/s)",
+            "measured loss (W)",
+            "model: liquid + latent + superheat (W)",
+            "model heater power (W)",
+            "measured heater power (W)",
+            "model - measured",
+            "loss (23) implies (W)",
+        ],
+        power_rows,
+    )
+    v["measured_flow"] = table(
+        [
+            "chip",
+            "throat area (um^2)",
+            "inlet pressure (bar)",
+            "model flow at that pressure (mg/s)",
+            "measured flow (mg/s)",
+            "model / measured",
+            "chamber pressure the model needs for the measured flow (bar)",
+        ],
+        flow_rows,
+    )
+    by = {r["name"]: r for r in rows}
+    v["measured_power_best"] = f"{abs(by['chip_5']['heater_power_error']) * 100:.1f} %"
+    v["measured_power_worst"] = f"{abs(by['chip_7']['heater_power_error']) * 100:.1f} %"
+    v["measured_flow_ratio_range"] = (
+        f"{min(r['mass_flow_ratio'] for r in rows):.1f}-{max(r['mass_flow_ratio'] for r in rows):.1f}"
+    )
+    c5, c7 = by["chip_5"], by["chip_7"]
+    gap_w = c7["heater_power_w"] - c7["model_heater_power_w"]
+    g_chip_w_k = c5["loss_w"] / (c5["temperature_k"] - heater["ambient_temperature_k"])
+    v["measured_power_gap"] = f"{gap_w:.2f} W"
+    v["measured_gap_per_kg"] = f"{gap_w / c7['mass_flow_kg_s'] / 1e6:.1f} MJ/kg"
+    v["measured_loss_conductance"] = f"{g_chip_w_k:.3f} W/K"
+    v["measured_hotter"] = f"{gap_w / g_chip_w_k:.0f} K"
+    v["measured_loss_ratio"] = f"{by['chip_5']['loss_w'] / (g_w_k * (by['chip_5']['temperature_k'] - heater['ambient_temperature_k'])):.0f}"
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -723,6 +801,7 @@ def compute(runs: Runs) -> Values:
     fig8(v, runs)
     valve_loops(v, runs, steady)
     coupled_reference(v, runs)
+    measured_data(v)
     return v
 
 

@@ -50,6 +50,8 @@ from vlm._vlm import (
     SimulationError,
     VlmError,
     __version__,
+    nozzle,
+    required_heater_power,
     simulate,
     sweep,
 )
@@ -62,6 +64,8 @@ __all__ = [
     "SimulationError",
     "VlmError",
     "__version__",
+    "nozzle",
+    "required_heater_power",
     "saturation",
     "sensitivity",
     "simulate",

@@ -24,6 +24,7 @@
 
 pub mod attitude;
 pub mod control;
+pub mod energy;
 pub mod faults;
 pub mod integrators;
 pub mod saturation;

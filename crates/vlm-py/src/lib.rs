@@ -15,6 +15,7 @@
 //!   (20)-(22), vectorised over numpy float64 arrays ([`saturation`]).
 
 mod channel;
+mod energy;
 mod errors;
 mod flatten;
 mod interrupt;
@@ -42,6 +43,8 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<channel::PyChannelModel>()?;
     m.add_function(wrap_pyfunction!(run::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(energy::required_heater_power, m)?)?;
+    m.add_function(wrap_pyfunction!(energy::nozzle, m)?)?;
 
     // The full dotted name makes `__name__` right, and `add_submodule` binds it as
     // `saturation`. A submodule of an extension module is no package: registering it in

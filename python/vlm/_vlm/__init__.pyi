@@ -23,6 +23,8 @@ __all__ = [
     "ChannelModel",
     "simulate",
     "sweep",
+    "required_heater_power",
+    "nozzle",
     "saturation",
 ]
 
@@ -123,3 +125,27 @@ def sweep(
     threads: int | None = None,
     window_start_s: float | None = None,
 ) -> dict[str, npt.NDArray[Any]]: ...
+
+class _HeaterPower(TypedDict):
+    liquid_w: float
+    latent_w: float
+    superheat_w: float
+    propellant_w: float
+    loss_w: float
+    total_w: float
+
+def required_heater_power(
+    mass_flow_kg_s: float,
+    pressure_pa: float,
+    inlet_temperature_k: float,
+    loss_w: float = 0.0,
+    exit_temperature_k: float | None = None,
+) -> _HeaterPower: ...
+
+class _NozzleOutput(TypedDict):
+    mass_flow_kg_s: float
+    thrust_n: float
+    specific_impulse_s: float
+    chamber_temperature_k: float
+
+def nozzle(scenario: Scenario, chamber_pressure_pa: float, thruster: int = 0) -> _NozzleOutput: ...
