@@ -794,6 +794,65 @@ def measured_data(v: Values) -> None:
     v["measured_loss_ratio"] = f"{by['chip_5']['loss_w'] / (g_w_k * (by['chip_5']['temperature_k'] - heater['ambient_temperature_k'])):.0f}"
 
 
+def energy_balance(v: Values) -> None:
+    """Section 10: the chip temperature's dip and recovery after the thrust steps under the
+    energy balance (scenarios/paper_energy.json, the thrust phase)."""
+    import numpy as np
+
+    sc = vlm.Scenario.from_file(ROOT / "scenarios" / "paper_energy.json").with_overrides({"duration_s": 180.0})
+    run = vlm.simulate(sc, log_rate_hz=100.0)
+    t = run.t
+    temp = run.signals["thruster0.chip_temperature_k"]
+    power = run.signals["thruster0.heater_power_w"]
+    thrust = run.signals["thruster0.thrust_command_n"]
+    rows = []
+    edges = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0, 140.0, 160.0, 180.0]
+    set_k = sc.get("heater_drive.temperature_k")
+    for a, b in zip(edges[:-1], edges[1:]):
+        m = (t >= a) & (t < b)
+        before = float(np.interp(a - 0.01, t, temp)) if a > 0 else float(temp[0])
+        low = int(np.argmin(temp[m]))
+        end = float(temp[m][-1])
+        # Recovery: from the lowest point to within 0.1 K of the level the window ends at.
+        after = np.where(np.abs(temp[m][low:] - end) <= 0.1)[0]
+        recovery = float(t[m][low + int(after[0])] - t[m][low]) if after.size else float("nan")
+        rows.append(
+            [
+                f"{a:.0f}",
+                mn(float(thrust[m][-1])),
+                f"{before:.2f}",
+                f"{float(temp[m][low]):.2f}",
+                f"{float(t[m][low]) - a:.2f}",
+                f"{recovery:.2f}",
+                f"{end:.2f}",
+                f"{set_k - end:.2f}",
+                f"{float(power[m][-1]):.2f}",
+            ]
+        )
+    v["energy_dips"] = table(
+        [
+            "step at (s)",
+            "to (mN)",
+            "T before (K)",
+            "lowest T (K)",
+            "lowest after (s)",
+            "recovery to 0.1 K (s)",
+            "T at the end (K)",
+            "below set point (K)",
+            "heater power at the end (W)",
+        ],
+        rows,
+    )
+    e = run.summary["energy"]
+    t0 = e["thrusters"][0]
+    v["energy_balance_error"] = sci(e["balance_relative_error"], 1)
+    v["energy_coil_share"] = f"{t0['coil_energy_j'] / (t0['coil_energy_j'] + t0['heater_energy_j']) * 100:.0f} %"
+    v["energy_propellant_share"] = f"{t0['propellant_heat_j'] / t0['heater_energy_j'] * 100:.0f} %"
+    v["energy_per_impulse"] = f"{e['energy_per_impulse_j_n_s'] / 1e3:.1f} kJ per N s"
+    paper = vlm.simulate(vlm.Scenario.paper().with_overrides({"duration_s": 180.0}), log_rate_hz=None).summary
+    v["energy_isp_change"] = f"{(run.summary['mean_specific_impulse_s'] / paper['mean_specific_impulse_s'] - 1) * 100:+.2f} %"
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -802,6 +861,7 @@ def compute(runs: Runs) -> Values:
     valve_loops(v, runs, steady)
     coupled_reference(v, runs)
     measured_data(v)
+    energy_balance(v)
     return v
 
 

@@ -142,6 +142,8 @@ pub struct ValveMsg {
     pub magnetic_force_n: f64,
     /// Liquid flow through the valve, kg/s.
     pub mass_flow_kg_s: f64,
+    /// Electrical power into the coil, `V i`, W.
+    pub coil_power_w: f64,
 }
 
 impl ValveMsg {
@@ -156,6 +158,7 @@ impl ValveMsg {
             plunger_velocity_m_s: r(ch.plunger_velocity_m_s),
             magnetic_force_n: r(ch.magnetic_force_n),
             mass_flow_kg_s: r(ch.valve_mass_flow_kg_s),
+            coil_power_w: r(ch.coil_power_w),
         }
     }
 }
@@ -207,6 +210,8 @@ pub struct TotalsMsg {
     pub propellant_expelled_kg: f64,
     /// Specific impulse so far, s.
     pub mean_specific_impulse_s: f64,
+    /// Electrical power of every heater and coil now, W.
+    pub total_electrical_power_w: f64,
 }
 
 /// A Foxglove `Vector3`.
@@ -352,6 +357,7 @@ pub fn totals(s: &Sample) -> TotalsMsg {
         total_impulse_n_s: r(s.total_impulse_n_s),
         propellant_expelled_kg: r(s.propellant_expelled_kg),
         mean_specific_impulse_s: r(s.mean_specific_impulse_s),
+        total_electrical_power_w: r(s.total_electrical_power_w),
     }
 }
 
@@ -398,6 +404,8 @@ pub fn describe(field: &str) -> Option<&'static str> {
         "total_impulse_n_s" => "Impulse of the four thrusters so far, N s",
         "propellant_expelled_kg" => "Propellant expelled through the nozzles so far, kg",
         "mean_specific_impulse_s" => "Specific impulse of the run so far, eq. (7), s",
+        "coil_power_w" => "Electrical power into the valve coil, V i, W",
+        "total_electrical_power_w" => "Electrical power of every heater and valve coil at this instant, W",
         _ => return None,
     })
 }

@@ -111,6 +111,9 @@ pub fn table(s: &RunSummary, status: &str) -> String {
     ];
     let mut out = format!("run summary: {} ({status})\n", s.name);
     grid(&mut out, "  ", &["quantity", "value", "unit"], &rows, &[0, 2]);
+    if let Some(e) = &s.energy {
+        energy_table(&mut out, e);
+    }
     if !s.valve_steps.is_empty() {
         let _ = writeln!(out, "\nvalve-loop steps (rise: to within 10 % of the step)");
         let rows: Vec<Vec<String>> = s
@@ -167,6 +170,51 @@ pub fn table(s: &RunSummary, status: &str) -> String {
         );
     }
     out
+}
+
+/// The power and energy table of a run with energy accounting.
+fn energy_table(out: &mut String, e: &vlm_core::system::simulation::EnergySummary) {
+    let _ = writeln!(out, "\npower and energy (heaters and valve coils)");
+    let mut rows: Vec<Vec<String>> = e
+        .thrusters
+        .iter()
+        .enumerate()
+        .map(|(c, t)| {
+            vec![
+                c.to_string(),
+                number(t.mean_heater_power_w),
+                number(t.mean_coil_power_w),
+                number(t.heater_energy_j),
+                number(t.coil_energy_j),
+                number(t.propellant_heat_j),
+                number(t.loss_energy_j),
+            ]
+        })
+        .collect();
+    rows.push(vec![
+        "all".to_owned(),
+        number(e.thrusters.iter().map(|t| t.mean_heater_power_w).sum()),
+        number(e.thrusters.iter().map(|t| t.mean_coil_power_w).sum()),
+        number(e.thrusters.iter().map(|t| t.heater_energy_j).sum()),
+        number(e.thrusters.iter().map(|t| t.coil_energy_j).sum()),
+        number(e.thrusters.iter().map(|t| t.propellant_heat_j).sum()),
+        number(e.thrusters.iter().map(|t| t.loss_energy_j).sum()),
+    ]);
+    grid(
+        out,
+        "  ",
+        &["thruster", "mean heater W", "mean coil W", "heater J", "coil J", "to propellant J", "lost J"],
+        &rows,
+        &[0],
+    );
+    let _ = writeln!(
+        out,
+        "  electrical: {} J, mean {} W, peak (over a PWM period) {} W, {} J per N s",
+        number(e.electrical_energy_j),
+        number(e.mean_electrical_power_w),
+        number(e.peak_electrical_power_w),
+        number(e.energy_per_impulse_j_n_s)
+    );
 }
 
 #[cfg(test)]

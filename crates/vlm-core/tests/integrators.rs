@@ -70,6 +70,7 @@ fn scaled_error_is_the_documented_rms() {
         min_step_s: 1e-14,
         max_step_s: 1.0,
         max_steps: u64::MAX,
+        error_components: usize::MAX,
     };
     let err = Vector2::new(3e-3, 1e-2);
     let y_old = Vector2::new(2.0, 0.0);
@@ -517,6 +518,7 @@ fn rosenbrock_solves_robertson() {
             min_step_s: 1e-14,
             max_step_s: f64::INFINITY,
             max_steps: u64::MAX,
+            error_components: usize::MAX,
         };
         tol.max_step_s = 40.0;
         let mut r = Rosenbrock23::new(tol);
@@ -609,6 +611,7 @@ fn finite_difference_jacobian_matches_the_analytic_one() {
         min_step_s: 1e-14,
         max_step_s: 1.0,
         max_steps: u64::MAX,
+        error_components: usize::MAX,
     };
     let at = LinearisationPoint { t_s: 0.0, y: &y, f: &f, h_s: 1e-3, tol: &tol };
     let mut j_fd = SMatrix::<f64, 3, 3>::zeros();

@@ -289,7 +289,7 @@ impl ser::SerializeStruct for &mut Flattener {
 
 /// Channel fields that belong to the valve (the rest belong to the thruster), with the
 /// signal name each gets.
-const VALVE_FIELDS: [(&str, &str); 7] = [
+const VALVE_FIELDS: [(&str, &str); 8] = [
     ("voltage_v", "voltage_v"),
     ("duty", "duty"),
     ("current_a", "current_a"),
@@ -297,6 +297,7 @@ const VALVE_FIELDS: [(&str, &str); 7] = [
     ("plunger_velocity_m_s", "plunger_velocity_m_s"),
     ("magnetic_force_n", "magnetic_force_n"),
     ("valve_mass_flow_kg_s", "mass_flow_kg_s"),
+    ("coil_power_w", "coil_power_w"),
 ];
 
 fn component_name(field: &str, i: usize) -> String {

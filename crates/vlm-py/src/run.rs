@@ -86,12 +86,13 @@ fn record(scenario: &Scenario, cancel: &AtomicBool) -> Result<Recorded, RunError
 }
 
 /// A summary as Python data: the fields of `vlm run --json`; a NaN (e.g. a rise time that
-/// was never reached), which JSON writes as `null`, is `float('nan')` at the top level.
+/// was never reached), which JSON writes as `null`, is `float('nan')` at the top level,
+/// except `energy`, a dict or `None` (a run without energy accounting).
 pub fn summary_dict<'py>(py: Python<'py>, summary: &Value) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
     if let Value::Object(map) = summary {
         for (k, v) in map {
-            if v.is_null() {
+            if v.is_null() && k != "energy" {
                 dict.set_item(k, f64::NAN)?;
             } else {
                 dict.set_item(k, json::to_python(py, v)?)?;

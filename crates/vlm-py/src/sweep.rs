@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use serde_json::Value;
 use vlm_core::scenario::RecorderParams;
 use vlm_core::system::model::TANK_LIQUID;
+use vlm_core::system::simulation::EnergySummary;
 use vlm_core::system::{RunSummary, Simulation};
 use vlm_core::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 
@@ -128,7 +129,7 @@ fn run_one(
     let mut sc = scenario::apply(base, overrides)?;
     let warnings = sc.warnings().iter().map(ToString::to_string).collect::<Vec<_>>().join("; ");
     // Nothing is recorded; the summary does not depend on the recorder.
-    sc.recorder = RecorderParams { rate_hz: 1e-6, pwm_edges: false };
+    sc.recorder = RecorderParams { rate_hz: 1e-6, pwm_edges: false, ..sc.recorder };
     let mut sim = Simulation::new(&sc)?;
     let mut observer = Cancellable { cancel };
     let start = Instant::now();
@@ -155,14 +156,34 @@ fn run_one(
 
 /// The scalar fields of the summary, in the order of its JSON object, and whether each is
 /// text.
+/// The scalars of the nested `energy` object are `energy.<field>` (NaN for a run without
+/// energy accounting); its per-thruster list is not swept.
 fn scalar_fields() -> Vec<(String, bool)> {
-    match serde_json::to_value(RunSummary::default()) {
-        Ok(Value::Object(map)) => map
-            .into_iter()
-            .filter(|(_, v)| !v.is_array() && !v.is_object())
-            .map(|(k, v)| (k, v.is_string()))
-            .collect(),
-        _ => Vec::new(),
+    let example = RunSummary { energy: Some(EnergySummary::default()), ..RunSummary::default() };
+    let mut out = Vec::new();
+    if let Ok(Value::Object(map)) = serde_json::to_value(example) {
+        for (k, v) in map {
+            match v {
+                Value::Array(_) => {}
+                Value::Object(inner) => {
+                    for (ik, iv) in inner {
+                        if !iv.is_array() && !iv.is_object() {
+                            out.push((format!("{k}.{ik}"), iv.is_string()));
+                        }
+                    }
+                }
+                v => out.push((k, v.is_string())),
+            }
+        }
+    }
+    out
+}
+
+/// Field `field` of a summary, `energy.<f>` inside `energy`.
+fn summary_field<'a>(s: &'a Value, field: &str) -> Option<&'a Value> {
+    match field.split_once('.') {
+        Some((outer, inner)) => s.get(outer)?.get(inner),
+        None => s.get(field),
     }
 }
 
@@ -297,13 +318,20 @@ pub fn sweep<'py>(
         if is_text {
             let names: Vec<&str> = summaries
                 .iter()
-                .map(|s| s.as_ref().and_then(|s| s.get(&field)).and_then(Value::as_str).unwrap_or(""))
+                .map(|s| {
+                    s.as_ref().and_then(|s| summary_field(s, &field)).and_then(Value::as_str).unwrap_or("")
+                })
                 .collect();
             out.set_item(&field, str_array(py, &names)?)?;
         } else {
             let values: Vec<f64> = summaries
                 .iter()
-                .map(|s| s.as_ref().and_then(|s| s.get(&field)).and_then(Value::as_f64).unwrap_or(f64::NAN))
+                .map(|s| {
+                    s.as_ref()
+                        .and_then(|s| summary_field(s, &field))
+                        .and_then(Value::as_f64)
+                        .unwrap_or(f64::NAN)
+                })
                 .collect();
             out.set_item(&field, PyArray1::from_vec(py, values))?;
         }

@@ -172,6 +172,18 @@ pub enum HeaterDrive {
         /// Power limit, W.
         max_power_w: f64,
     },
+    /// [`Self::SetPoint`]'s law from a supply of voltage `V` switched across the heater: the
+    /// power is at most what the supply can drive through the heater's resistance,
+    /// `P = clamp(P_hold + g (T_set - T), 0, V^2 / R(T))`, `R(T)` from eq. (24), so a hot chip
+    /// gets less (docs/model.md §4c).
+    SupplyLimited {
+        /// Set point, K.
+        temperature_k: f64,
+        /// Proportional gain, W/K.
+        gain_w_k: f64,
+        /// Supply voltage, V.
+        supply_voltage_v: f64,
+    },
 }
 
 impl Default for HeaterDrive {
@@ -195,11 +207,19 @@ impl HeaterDrive {
                 validate::non_negative(prefix, "gain_w_k", gain_w_k)?;
                 validate::non_negative(prefix, "max_power_w", max_power_w)
             }
+            Self::SupplyLimited { temperature_k, gain_w_k, supply_voltage_v } => {
+                validate::in_range(prefix, "temperature_k", temperature_k, 200.0, 1000.0)?;
+                validate::non_negative(prefix, "gain_w_k", gain_w_k)?;
+                validate::in_range(prefix, "supply_voltage_v", supply_voltage_v, 0.0, 1e3)
+            }
         }
     }
 
-    /// Heater power, W, at chip temperature `t_k` (continuous in `t_k`).
-    #[inline]
+    /// Heater power, W, at chip temperature `t_k` (continuous in `t_k`). Always inlined: it
+    /// is in every channel right-hand side (performance.md).
+    // Measured: the compiler's own choice changed with the code around the calls.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
     pub fn power_w(&self, heater: &HeaterParams, t_k: f64) -> f64 {
         match *self {
             Self::ConstantPower { power_w } => power_w,
@@ -207,6 +227,10 @@ impl HeaterDrive {
             Self::SetPoint { temperature_k, gain_w_k, max_power_w } => {
                 (heater.holding_power_w(temperature_k) + gain_w_k * (temperature_k - t_k))
                     .clamp(0.0, max_power_w)
+            }
+            Self::SupplyLimited { temperature_k, gain_w_k, supply_voltage_v } => {
+                let max_w = supply_voltage_v * supply_voltage_v / heater.resistance_at_ohm(t_k);
+                (heater.holding_power_w(temperature_k) + gain_w_k * (temperature_k - t_k)).clamp(0.0, max_w)
             }
         }
     }

@@ -43,6 +43,12 @@ pub struct Tolerances<const N: usize> {
     /// Most step attempts (accepted and rejected) one call may make: more is
     /// [`IntegrationError::TooManySteps`] instead of a crawl (CVODE's `mxstep`).
     pub max_steps: u64,
+    /// How many leading components enter the error norm (`N` by default). The others are
+    /// quadratures integrated at the same steps without error control (CVODE's
+    /// `errconQ = false`): their derivatives depend on the state but feed back into
+    /// nothing, so they cannot change the steps, and a linear invariant between them and
+    /// the controlled components (an energy balance) holds to round-off whatever the step.
+    pub error_components: usize,
 }
 
 impl<const N: usize> Tolerances<N> {
@@ -55,6 +61,7 @@ impl<const N: usize> Tolerances<N> {
             min_step_s: 1e-14,
             max_step_s: f64::INFINITY,
             max_steps: u64::MAX,
+            error_components: N,
         }
     }
 }
@@ -165,7 +172,7 @@ impl<const N: usize> Tolerances<N> {
         let mut sum = 0.0;
         let mut worst = 0.0;
         let mut worst_component = 0;
-        for j in 0..N {
+        let mut add = |j: usize| {
             let sk = self.scale(j, y_old, y_new);
             let e = err[j].abs();
             let r = if sk > 0.0 {
@@ -181,8 +188,20 @@ impl<const N: usize> Tolerances<N> {
                 worst = r;
                 worst_component = j;
             }
-        }
-        ScaledError { rms: (sum / N.max(1) as f64).sqrt(), worst_component }
+        };
+        // Two loops, so that the usual case (every component) keeps its constant bound.
+        let n = if self.error_components >= N {
+            for j in 0..N {
+                add(j);
+            }
+            N
+        } else {
+            for j in 0..self.error_components {
+                add(j);
+            }
+            self.error_components
+        };
+        ScaledError { rms: (sum / n.max(1) as f64).sqrt(), worst_component }
     }
 }
 

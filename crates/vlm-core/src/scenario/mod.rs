@@ -255,6 +255,17 @@ impl Default for AttitudeControlParams {
 }
 
 impl Scenario {
+    /// Whether a run accounts for energy: `recorder.energy`, or a thruster whose chip has
+    /// the energy balance (`thermal.model = "energy_balance"`).
+    pub fn energy_accounting(&self) -> bool {
+        use crate::energy::ChipThermalModel;
+        self.recorder.energy
+            || self.thruster.thermal.model == ChipThermalModel::EnergyBalance
+            || self
+                .resolved_thrusters()
+                .is_ok_and(|r| r.iter().any(|t| t.thruster.thermal.model == ChipThermalModel::EnergyBalance))
+    }
+
     /// The allocator of this scenario's layout and limits.
     ///
     /// # Errors
@@ -392,11 +403,15 @@ pub struct RecorderParams {
     pub rate_hz: f64,
     /// Also sample at every PWM edge (valve detail).
     pub pwm_edges: bool,
+    /// Account for energy (the heaters', the coils', the chips' loss and the propellant's
+    /// heat, as quadratures; the summary's `energy`) with eq. (23) too; on by itself with
+    /// `thermal.model = "energy_balance"`. The trajectory is the same bits either way.
+    pub energy: bool,
 }
 
 impl Default for RecorderParams {
     fn default() -> Self {
-        Self { rate_hz: 100.0, pwm_edges: false }
+        Self { rate_hz: 100.0, pwm_edges: false, energy: false }
     }
 }
 
@@ -713,7 +728,8 @@ impl Scenario {
                 format!("outside {t_lo}-{t_hi} K, the chip temperatures of the vapour-volume fit (16)-(17)"),
             );
         }
-        if let HeaterDrive::SetPoint { temperature_k, .. } = self.heater_drive
+        if let HeaterDrive::SetPoint { temperature_k, .. } | HeaterDrive::SupplyLimited { temperature_k, .. } =
+            self.heater_drive
             && !(t_lo..=t_hi).contains(&temperature_k)
         {
             warn(

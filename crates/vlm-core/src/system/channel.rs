@@ -11,6 +11,7 @@
 use nalgebra::SVector;
 
 use crate::control::HeaterDrive;
+use crate::energy::ChipEnergy;
 use crate::faults::ChannelFaults;
 use crate::thruster::{ChamberState, Thruster};
 use crate::valve::{Valve, ValveInputs, ValveState};
@@ -51,9 +52,19 @@ pub struct Channel {
     pub heater: HeaterDrive,
     /// Active faults ([`crate::faults`]); none by default.
     pub faults: ChannelFaults,
+    /// The chip's energy balance (`thruster.thermal.model = "energy_balance"`, docs/model.md
+    /// §4c) in place of eq. (23); `None`: (23) as printed.
+    pub energy: Option<ChipEnergy>,
 }
 
 impl Channel {
+    /// A healthy channel of `valve`, `thruster` and `heater`, with the chip's thermal model
+    /// of the thruster's parameters.
+    pub fn new(valve: Valve, thruster: Thruster, heater: HeaterDrive) -> Self {
+        let energy = ChipEnergy::of(thruster.params());
+        Self { valve, thruster, heater, faults: ChannelFaults::default(), energy }
+    }
+
     /// The start state: valve shut without current, chamber dry and evacuated, chip at
     /// `chip_temperature_k`.
     pub fn initial_state(chip_temperature_k: f64) -> SVector<f64, CHANNEL_STATES> {
@@ -79,7 +90,14 @@ impl Channel {
         dydt[1] = vr.d_current_a_s;
         dydt[2] = cr.d_liquid_mass_kg_s;
         dydt[3] = cr.d_vapour_mass_kg_s;
-        dydt[4] = cr.d_chip_temperature_k_s;
+        dydt[4] = match &self.energy {
+            Some(e) => e.d_temperature_k_s(
+                chamber.chip_temperature_k,
+                power,
+                e.propellant_power_w(p1, vr.mass_flow_kg_s, cr.vaporization_kg_s),
+            ),
+            None => cr.d_chip_temperature_k_s,
+        };
         ChannelOutputs {
             valve_mass_flow_kg_s: vr.mass_flow_kg_s,
             nozzle_mass_flow_kg_s: cr.nozzle.mass_flow_kg_s,

@@ -72,6 +72,9 @@ pub mod channel {
 pub const CH_STATES: usize = 8;
 /// One channel's integration state.
 pub type ChannelVector = SVector<f64, CH_STATES>;
+/// Components of a channel's integration state with energy accounting: the eight of
+/// [`CH_STATES`] and the energies of [`ch::HEATER_ENERGY`] to [`ch::PROPELLANT_ENERGY`].
+pub const CH_STATES_ENERGY: usize = 12;
 /// Offsets inside a [`ChannelVector`] beyond the five of [`channel`].
 pub mod ch {
     /// Propellant expelled through the nozzle, kg.
@@ -80,6 +83,15 @@ pub mod ch {
     pub const IMPULSE: usize = 6;
     /// Propellant drawn from the tank, kg.
     pub const DRAWN: usize = 7;
+    /// With energy accounting ([`super::CH_STATES_ENERGY`] components): the heater's
+    /// electrical energy, J.
+    pub const HEATER_ENERGY: usize = 8;
+    /// The valve coil's electrical energy `integral V i dt`, J.
+    pub const COIL_ENERGY: usize = 9;
+    /// The chip's heat lost to its surroundings, J.
+    pub const LOSS_ENERGY: usize = 10;
+    /// The heat the propellant took from the chip, J (0 under eq. (23) as printed).
+    pub const PROPELLANT_ENERGY: usize = 11;
 }
 
 /// Index of component `offset` of channel `c` (the same for every layout).
@@ -307,6 +319,8 @@ pub struct ChannelSample {
     pub plunger_velocity_m_s: f64,
     /// Magnetic force, N.
     pub magnetic_force_n: f64,
+    /// Electrical power into the valve coil, `V i`, W.
+    pub coil_power_w: f64,
 }
 
 /// The tank at one instant.
@@ -366,12 +380,14 @@ pub struct Sample {
     pub propellant_expelled_kg: f64,
     /// Specific impulse so far, eq. (7), s.
     pub mean_specific_impulse_s: f64,
+    /// Electrical power of every heater and valve coil now, W.
+    pub total_electrical_power_w: f64,
 }
 
 impl Serialize for Sample {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = serializer.serialize_struct("Sample", 9)?;
+        let mut st = serializer.serialize_struct("Sample", 10)?;
         st.serialize_field("time_s", &self.time_s)?;
         st.serialize_field("time_ns", &self.time_ns)?;
         st.serialize_field("tank", &self.tank)?;
@@ -381,6 +397,7 @@ impl Serialize for Sample {
         st.serialize_field("total_impulse_n_s", &self.total_impulse_n_s)?;
         st.serialize_field("propellant_expelled_kg", &self.propellant_expelled_kg)?;
         st.serialize_field("mean_specific_impulse_s", &self.mean_specific_impulse_s)?;
+        st.serialize_field("total_electrical_power_w", &self.total_electrical_power_w)?;
         st.end()
     }
 }
@@ -536,7 +553,7 @@ impl Model {
         let mut torque = Vector3::zeros();
         let mut m1_total = 0.0;
         for (c, chan) in self.channels.iter().enumerate() {
-            let yc = Self::channel_vector(lay, y, c);
+            let yc: ChannelVector = Self::channel_vector(lay, y, c);
             let mut dc = ChannelVector::zeros();
             let mode = modes.map(|m| m[c]);
             let ch_sample = sample.as_deref_mut().map(|s| &mut s.channel_samples[c]);
@@ -566,6 +583,8 @@ impl Model {
                 [e.roll_rad.to_degrees(), e.pitch_rad.to_degrees(), e.yaw_rad.to_degrees()];
             s.attitude.torque_n_m = [torque[0], torque[1], torque[2]];
             s.total_thrust_n = s.channel_samples[..n].iter().map(|c| c.thrust_n).sum();
+            s.total_electrical_power_w =
+                s.channel_samples[..n].iter().map(|c| c.heater_power_w + c.coil_power_w).sum();
             s.total_impulse_n_s = (0..n).map(|c| y[lay.impulse(c)]).sum();
             s.propellant_expelled_kg = (0..n).map(|c| y[lay.expelled(c)]).sum();
             s.mean_specific_impulse_s = if s.propellant_expelled_kg > 0.0 {
@@ -579,23 +598,24 @@ impl Model {
 
     /// Channel `c`'s integration state, with nothing drawn yet.
     #[inline]
-    pub fn channel_vector<const S: usize>(lay: Layout, y: &SVector<f64, S>, c: usize) -> ChannelVector {
+    pub fn channel_vector<const S: usize, const C: usize>(
+        lay: Layout,
+        y: &SVector<f64, S>,
+        c: usize,
+    ) -> SVector<f64, C> {
         let base = channel_index(c, 0);
-        ChannelVector::from([
-            y[base],
-            y[base + 1],
-            y[base + 2],
-            y[base + 3],
-            y[base + 4],
-            y[lay.expelled(c)],
-            y[lay.impulse(c)],
-            0.0,
-        ])
+        let mut v = SVector::<f64, C>::zeros();
+        for k in 0..CHANNEL_STRIDE {
+            v[k] = y[base + k];
+        }
+        v[ch::EXPELLED] = y[lay.expelled(c)];
+        v[ch::IMPULSE] = y[lay.impulse(c)];
+        v
     }
 
     /// Writes channel `c`'s integration state back (all but the drawn mass).
     #[inline]
-    pub fn store_channel_vector(&self, y: &mut State, c: usize, v: &ChannelVector) {
+    pub fn store_channel_vector<const C: usize>(&self, y: &mut State, c: usize, v: &SVector<f64, C>) {
         let base = channel_index(c, 0);
         for k in 0..CHANNEL_STRIDE {
             y[base + k] = v[k];
@@ -662,14 +682,14 @@ impl Channel {
     /// (including the quadratures) and, if given, the channel's sample; returns the thrust.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub fn rates(
+    pub fn rates<const C: usize>(
         &self,
-        yc: &ChannelVector,
+        yc: &SVector<f64, C>,
         voltage_v: f64,
         mode: Option<PlungerMode>,
         p_tank_pa: f64,
         tank_has_liquid: bool,
-        d: &mut ChannelVector,
+        d: &mut SVector<f64, C>,
         sample: Option<&mut ChannelSample>,
     ) -> f64 {
         let heater = &self.thruster.params().heater;
@@ -702,6 +722,9 @@ impl Channel {
         d[ch::EXPELLED] = cr.nozzle.mass_flow_kg_s;
         d[ch::IMPULSE] = cr.nozzle.thrust_n;
         d[ch::DRAWN] = m1;
+        if C > CH_STATES || self.energy.is_some() {
+            self.energy_rates(yc, voltage_v, power, p1, m1, cr.vaporization_kg_s, d);
+        }
         if let Some(ch) = sample {
             ch.thrust_n = cr.nozzle.thrust_n;
             ch.valve_mass_flow_kg_s = m1;
@@ -721,8 +744,47 @@ impl Channel {
             ch.plunger_position_m = yc[channel::POSITION];
             ch.plunger_velocity_m_s = vr.velocity_m_s;
             ch.magnetic_force_n = vr.magnetic_force_n;
+            ch.coil_power_w = voltage_v * yc[channel::CURRENT];
         }
         cr.nozzle.thrust_n
+    }
+
+    /// The chip's energy balance (docs/model.md §4c) in place of (23), and the energy
+    /// quadratures when the vector has them; out of line, so that the paper's right-hand
+    /// side stays as it was.
+    #[allow(clippy::too_many_arguments)]
+    #[cold]
+    #[inline(never)]
+    fn energy_rates<const C: usize>(
+        &self,
+        yc: &SVector<f64, C>,
+        voltage_v: f64,
+        power_w: f64,
+        p1_pa: f64,
+        m1_kg_s: f64,
+        m2_kg_s: f64,
+        d: &mut SVector<f64, C>,
+    ) {
+        let t_k = yc[channel::CHIP_TEMPERATURE];
+        if let Some(e) = &self.energy {
+            let p_prop = e.propellant_power_w(p1_pa, m1_kg_s, m2_kg_s);
+            d[channel::CHIP_TEMPERATURE] = e.d_temperature_k_s(t_k, power_w, p_prop);
+            if C > CH_STATES {
+                d[ch::LOSS_ENERGY] = e.loss_w(t_k);
+                d[ch::PROPELLANT_ENERGY] = p_prop;
+            }
+        } else if C > CH_STATES {
+            // Eq. (23) as an energy balance of heat capacity 1/K: what the heater does not
+            // store is lost, `(T - T_amb) / (K tau)`; the propellant takes nothing.
+            let heater = &self.thruster.params().heater;
+            d[ch::LOSS_ENERGY] =
+                (t_k - heater.ambient_temperature_k) / (heater.gain_k_w_s * heater.time_constant_s);
+            d[ch::PROPELLANT_ENERGY] = 0.0;
+        }
+        if C > CH_STATES {
+            d[ch::HEATER_ENERGY] = power_w;
+            d[ch::COIL_ENERGY] = voltage_v * yc[channel::CURRENT];
+        }
     }
 
     /// The valve's rates under the channel's faults ([`crate::faults`]); out of line, so that
@@ -760,9 +822,9 @@ impl Channel {
     /// - `[2]`: `V_tot - V_av`, where the vapour-volume target of (17) saturates;
     /// - `[3]`: the unlimited vaporisation rate of (18), where the no-condensation limit
     ///   starts or stops acting.
-    pub fn events(
+    pub fn events<const C: usize>(
         &self,
-        yc: &ChannelVector,
+        yc: &SVector<f64, C>,
         voltage_v: f64,
         mode: PlungerMode,
         p_tank_pa: f64,
@@ -792,9 +854,9 @@ impl Channel {
     /// open coil no current (out of line, like [`Self::faulty_valve_rates`]).
     #[cold]
     #[inline(never)]
-    fn faulty_events(
+    fn faulty_events<const C: usize>(
         &self,
-        yc: &ChannelVector,
+        yc: &SVector<f64, C>,
         voltage_v: f64,
         mode: PlungerMode,
         p_tank_pa: f64,
@@ -870,7 +932,7 @@ impl CurrentReference {
 
     /// The reference through the channel state `y` (physical coordinates) at `t_a_s`.
     #[inline]
-    pub fn new(valve: &Valve, t_a_s: f64, y: &ChannelVector, voltage_v: f64) -> Self {
+    pub fn new<const C: usize>(valve: &Valve, t_a_s: f64, y: &SVector<f64, C>, voltage_v: f64) -> Self {
         let resistance_ohm = valve.params().coil_resistance_ohm;
         let (_, _, inverse_inductance_1_h) = valve.inductance_terms(y[channel::POSITION]);
         Self {
@@ -906,7 +968,7 @@ impl CurrentReference {
 
     /// The integration vector (current replaced by its deviation) of the physical `y` at `t_s`.
     #[inline]
-    pub fn to_deviation(&self, t_s: f64, y: &ChannelVector) -> ChannelVector {
+    pub fn to_deviation<const C: usize>(&self, t_s: f64, y: &SVector<f64, C>) -> SVector<f64, C> {
         let mut z = *y;
         z[channel::CURRENT] -= self.current_a(t_s);
         z
@@ -914,7 +976,7 @@ impl CurrentReference {
 
     /// The physical channel state of the integration vector `z` at `t_s`.
     #[inline]
-    pub fn to_physical(&self, t_s: f64, z: &ChannelVector) -> ChannelVector {
+    pub fn to_physical<const C: usize>(&self, t_s: f64, z: &SVector<f64, C>) -> SVector<f64, C> {
         let mut y = *z;
         y[channel::CURRENT] += self.current_a(t_s);
         y
@@ -953,9 +1015,9 @@ impl ChannelHeld<'_> {
     }
 }
 
-impl OdeSystem<CH_STATES> for ChannelHeld<'_> {
+impl<const C: usize> OdeSystem<C> for ChannelHeld<'_> {
     #[inline]
-    fn rhs(&self, t_s: f64, z: &ChannelVector, dzdt: &mut ChannelVector) {
+    fn rhs(&self, t_s: f64, z: &SVector<f64, C>, dzdt: &mut SVector<f64, C>) {
         let i_ref = self.current.current_a(t_s);
         let mut y = *z;
         y[channel::CURRENT] += i_ref;

@@ -24,18 +24,18 @@
 
 use std::time::Instant;
 
-use nalgebra::{Vector3, Vector4};
+use nalgebra::{Const, DimMin, SVector, Vector3, Vector4};
 use thiserror::Error;
 
 use super::body::BodyStepper;
 use super::channel::Channel;
 use super::coupled::CoupledStepper;
 use super::model::{
-    self, CH_STATES, ChannelHeld, ChannelVector, CurrentReference, Held, MAX_CHANNELS, Model, Mounting,
+    self, CH_STATES, CH_STATES_ENERGY, ChannelHeld, CurrentReference, Held, MAX_CHANNELS, Model, Mounting,
     Sample, State, TANK_LIQUID, ch,
 };
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
-pub use super::summary::{AttitudeResponse, RunSummary, ValveStep};
+pub use super::summary::{AttitudeResponse, EnergySummary, RunSummary, ThrusterEnergy, ValveStep};
 use crate::attitude::{AllocationMethod, Allocator, EulerZyx, RigidBody, quaternion};
 use crate::control::ThrustPi;
 use crate::faults::{Fault, PlungerHold};
@@ -151,10 +151,11 @@ impl TankOverPeriod {
 /// What a PWM period changes besides the flat state, kept to repeat the period when the
 /// tank runs dry inside it ([`Simulation::integrate_period`]).
 #[derive(Clone)]
-struct PeriodSnapshot {
+struct PeriodSnapshot<const C: usize> {
     y: State,
-    steppers: Vec<Stepper<CH_STATES>>,
+    steppers: Vec<Stepper<C>>,
     coupled: Option<CoupledStepper>,
+    energy_j: PerChannel<[f64; 4]>,
     step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
     modes: PerChannel<PlungerMode>,
     events_located: u64,
@@ -169,10 +170,9 @@ struct ActiveAttitude {
     initial_rad: f64,
 }
 
-/// A simulation of one scenario, advanced PWM period by PWM period. Cloning it forks the
-/// run (state, controllers, integrator and metrics).
+/// The run of one scenario with `C`-component channel vectors ([`Simulation`] picks `C`).
 #[derive(Clone)]
-pub struct Simulation {
+struct Engine<const C: usize> {
     scenario: Scenario,
     model: Model,
     /// The channels as the controllers know them (no faults): the feed-forward's model.
@@ -185,7 +185,12 @@ pub struct Simulation {
     f_pwm_hz: f64,
     pis: PerChannel<ThrustPi>,
     /// One integrator per channel (partitioned stepping).
-    steppers: Vec<Stepper<CH_STATES>>,
+    steppers: Vec<Stepper<C>>,
+    /// With energy accounting (`C` = [`CH_STATES_ENERGY`]): per channel the heater, coil,
+    /// loss and propellant energies so far, J (the last four components of its vector).
+    energy_j: PerChannel<[f64; 4]>,
+    /// The largest mean electrical power (heaters and coils) over one PWM period, W.
+    peak_electrical_power_w: f64,
     /// The rigid body's integrator (error-controlled, after the channels each period).
     body_stepper: BodyStepper,
     /// With `integrator.coupling = "coupled"`: one integrator of the whole state.
@@ -227,7 +232,10 @@ pub struct Simulation {
     sample: Sample,
 }
 
-impl Simulation {
+impl<const C: usize> Engine<C>
+where
+    Const<C>: DimMin<Const<C>, Output = Const<C>>,
+{
     /// Validates the scenario and sets up the run at t = 0.
     ///
     /// # Errors
@@ -239,11 +247,12 @@ impl Simulation {
         let resolved = s.resolved_thrusters().map_err(ScenarioError::from)?;
         let channels: Vec<Channel> = resolved
             .iter()
-            .map(|r| Channel {
-                valve: Valve::new_unchecked(r.valve),
-                thruster: Thruster::new_unchecked(r.thruster.clone()),
-                heater: r.heater_drive,
-                faults: crate::faults::ChannelFaults::default(),
+            .map(|r| {
+                Channel::new(
+                    Valve::new_unchecked(r.valve),
+                    Thruster::new_unchecked(r.thruster.clone()),
+                    r.heater_drive,
+                )
             })
             .collect();
         let mountings: Vec<Mounting> =
@@ -273,8 +282,13 @@ impl Simulation {
         let y = model.initial_state(ini.chip_temperature_k, &q0, &omega0);
         let f_pwm_hz = s.valve.pwm_frequency_hz;
         let ip = s.integrator;
-        let mut tol = Tolerances::<CH_STATES>::uniform(ip.rtol, 0.0);
-        tol.atol = model::channel_absolute_tolerance() * ip.atol_scale;
+        let mut tol = Tolerances::<C>::uniform(ip.rtol, 0.0);
+        for (k, a) in model::channel_absolute_tolerance().iter().enumerate() {
+            tol.atol[k] = a * ip.atol_scale;
+        }
+        // The energies are quadratures outside the error norm (`Tolerances::error_components`):
+        // the steps are those of the run without them.
+        tol.error_components = CH_STATES;
         // The integration variable is the current's deviation from the closed form
         // (`CurrentReference`), near zero while the current itself is not: its error is
         // the current's error, measured against the coil's scale `rtol V / R_c`.
@@ -303,6 +317,8 @@ impl Simulation {
             n_periods,
             f_pwm_hz,
             steppers: vec![stepper; n],
+            energy_j: [[0.0; 4]; MAX_CHANNELS],
+            peak_electrical_power_w: 0.0,
             body_stepper: BodyStepper::new(ip.rtol, ip.atol_scale, STEPS_PER_SEGMENT),
             coupled: (ip.coupling == Coupling::Coupled).then(|| {
                 CoupledStepper::new(
@@ -766,9 +782,10 @@ impl Simulation {
         Ok(())
     }
 
-    fn snapshot(&self) -> PeriodSnapshot {
+    fn snapshot(&self) -> PeriodSnapshot<C> {
         PeriodSnapshot {
             y: self.y,
+            energy_j: self.energy_j,
             steppers: self.steppers.clone(),
             coupled: self.coupled.clone(),
             step_memory: self.step_memory,
@@ -778,8 +795,9 @@ impl Simulation {
         }
     }
 
-    fn restore(&mut self, s: &PeriodSnapshot) {
+    fn restore(&mut self, s: &PeriodSnapshot<C>) {
         self.y = s.y;
+        self.energy_j = s.energy_j;
         self.steppers.clone_from(&s.steppers);
         self.coupled.clone_from(&s.coupled);
         self.step_memory = s.step_memory;
@@ -827,10 +845,15 @@ impl Simulation {
         };
         let lay = self.model.layout();
         let mut impulse0 = [0.0; MAX_CHANNELS];
-        let mut yc = [ChannelVector::zeros(); MAX_CHANNELS];
+        let mut yc = [SVector::<f64, C>::zeros(); MAX_CHANNELS];
         for c in 0..n {
             impulse0[c] = self.y[lay.impulse(c)];
             yc[c] = Model::channel_vector(lay, &self.y, c);
+            if C > CH_STATES {
+                for k in 0..4 {
+                    yc[c][ch::HEATER_ENERGY + k] = self.energy_j[c][k];
+                }
+            }
         }
         // The voltages switched on at t0 and the tank model changed: every channel restarts.
         for st in &mut self.steppers {
@@ -875,7 +898,13 @@ impl Simulation {
                 }
             }
         }
+        let electrical0_j: f64 = self.energy_j[..n].iter().map(|e| e[0] + e[1]).sum();
         self.sync_channels(&yc, m_tank0);
+        if C > CH_STATES {
+            let electrical1_j: f64 = self.energy_j[..n].iter().map(|e| e[0] + e[1]).sum();
+            self.peak_electrical_power_w =
+                self.peak_electrical_power_w.max((electrical1_j - electrical0_j) / (t1 - t0));
+        }
         let drawn: f64 = yc[..n].iter().map(|v| v[ch::DRAWN]).sum();
         self.tank_draw_rate_kg_s = drawn / (t1 - t0);
         self.advance_attitude(t0, t1, &impulse0)?;
@@ -979,7 +1008,7 @@ impl Simulation {
         edges: &[(f64, usize)],
         mut voltage: [f64; MAX_CHANNELS],
         tank: &TankOverPeriod,
-        yc: &mut [ChannelVector; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
         m_tank0: f64,
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
@@ -1006,10 +1035,15 @@ impl Simulation {
     }
 
     /// Writes the channel states back into the flat state and the tank's liquid.
-    fn sync_channels(&mut self, yc: &[ChannelVector; MAX_CHANNELS], m_tank0: f64) {
+    fn sync_channels(&mut self, yc: &[SVector<f64, C>; MAX_CHANNELS], m_tank0: f64) {
         let mut drawn = 0.0;
         for (c, v) in yc.iter().enumerate().take(self.n) {
             self.model.store_channel_vector(&mut self.y, c, v);
+            if C > CH_STATES {
+                for k in 0..4 {
+                    self.energy_j[c][k] = v[ch::HEATER_ENERGY + k];
+                }
+            }
             drawn += v[ch::DRAWN];
         }
         self.y[TANK_LIQUID] = m_tank0 - drawn;
@@ -1051,7 +1085,7 @@ impl Simulation {
         voltage: &[f64; MAX_CHANNELS],
         starts: &mut [SegmentStart; MAX_CHANNELS],
         tank: &TankOverPeriod,
-        yc: &mut [ChannelVector; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
     ) -> Result<(), SimulationError> {
         if tb <= ta {
             return Ok(());
@@ -1073,7 +1107,7 @@ impl Simulation {
         tb: f64,
         voltage_v: f64,
         tank: &TankOverPeriod,
-        y: &mut ChannelVector,
+        y: &mut SVector<f64, C>,
     ) -> Result<(), SimulationError> {
         if tb <= ta {
             return Ok(());
@@ -1103,7 +1137,7 @@ impl Simulation {
         tb: f64,
         voltage_v: f64,
         tank: &TankOverPeriod,
-        y: &mut ChannelVector,
+        y: &mut SVector<f64, C>,
     ) -> Result<(), IntegrationError> {
         let chan = self.model.channel(c);
         let held = |mode: Option<PlungerMode>, current: CurrentReference| ChannelHeld {
@@ -1117,7 +1151,7 @@ impl Simulation {
             current,
         };
         // Without event location: from `t` to `tb` with the mode inferred at each evaluation.
-        let unlocated = |stepper: &mut Stepper<CH_STATES>, t: f64, y: &mut ChannelVector| {
+        let unlocated = |stepper: &mut Stepper<C>, t: f64, y: &mut SVector<f64, C>| {
             let cref = CurrentReference::new(&chan.valve, t, y, voltage_v);
             let mut z = cref.to_deviation(t, y);
             stepper.advance(&held(None, cref), t, tb, &mut z)?;
@@ -1141,7 +1175,7 @@ impl Simulation {
             }
             let cref = CurrentReference::new(&chan.valve, t, y, voltage_v);
             let sys = held(Some(mode), cref);
-            let events = |t_e: f64, ze: &ChannelVector| {
+            let events = |t_e: f64, ze: &SVector<f64, C>| {
                 chan.events(&cref.to_physical(t_e, ze), voltage_v, mode, sys.tank_pressure_pa(t_e))
             };
             let mut z = cref.to_deviation(t, y);
@@ -1166,6 +1200,46 @@ impl Simulation {
         unlocated(stepper, t, y)?;
         self.modes[c] = classify(&held(None, CurrentReference::NONE), tb, y);
         Ok(())
+    }
+
+    /// Power and energy so far (with energy accounting, in partitioned stepping).
+    fn energy_summary(&self, t_s: f64, impulse_n_s: f64) -> Option<EnergySummary> {
+        if C <= CH_STATES || self.coupled.is_some() {
+            return None;
+        }
+        let t0_k = self.scenario.initial.chip_temperature_k;
+        let mut thrusters = Vec::with_capacity(self.n);
+        let mut worst: f64 = 0.0;
+        for (c, chan) in self.model.channels().iter().enumerate() {
+            let [heater, coil, loss, prop] = self.energy_j[c];
+            let capacity_j_k = chan
+                .energy
+                .as_ref()
+                .map_or_else(|| 1.0 / chan.thruster.params().heater.gain_k_w_s, |e| e.heat_capacity_j_k);
+            let t_k = self.y[model::channel_index(c, model::channel::CHIP_TEMPERATURE)];
+            let stored = capacity_j_k * (t_k - t0_k);
+            let scale = heater.abs().max(loss.abs()).max(stored.abs()).max(f64::MIN_POSITIVE);
+            worst = worst.max((heater - stored - loss - prop).abs() / scale);
+            let per_s = |e: f64| if t_s > 0.0 { e / t_s } else { 0.0 };
+            thrusters.push(ThrusterEnergy {
+                heater_energy_j: heater,
+                coil_energy_j: coil,
+                loss_energy_j: loss,
+                propellant_heat_j: prop,
+                stored_heat_j: stored,
+                mean_heater_power_w: per_s(heater),
+                mean_coil_power_w: per_s(coil),
+            });
+        }
+        let electrical: f64 = thrusters.iter().map(|e| e.heater_energy_j + e.coil_energy_j).sum();
+        Some(EnergySummary {
+            thrusters,
+            electrical_energy_j: electrical,
+            mean_electrical_power_w: if t_s > 0.0 { electrical / t_s } else { 0.0 },
+            peak_electrical_power_w: self.peak_electrical_power_w,
+            energy_per_impulse_j_n_s: if impulse_n_s > 0.0 { electrical / impulse_n_s } else { f64::NAN },
+            balance_relative_error: worst,
+        })
     }
 
     /// The summary of the run so far.
@@ -1223,12 +1297,110 @@ impl Simulation {
             pwm_periods: self.period_index,
             wall_time_s,
             real_time_factor: if wall_time_s > 0.0 { t / wall_time_s } else { f64::INFINITY },
+            energy: self.energy_summary(t, impulse),
         }
     }
 }
 
+/// A simulation of one scenario, advanced PWM period by PWM period. Cloning it forks the
+/// run (state, controllers, integrator and metrics).
+///
+/// The channels' integration vectors have 8 components, or 12 with energy accounting (the
+/// heater, coil, loss and propellant energies as quadratures outside the error norm), when
+/// a thruster has `thermal.model = "energy_balance"` or the scenario asks for it
+/// (`recorder.energy`): two instances of one engine, so the default pays nothing for it.
+#[derive(Clone)]
+pub struct Simulation {
+    inner: Inner,
+}
+
+#[derive(Clone)]
+enum Inner {
+    Plain(Box<Engine<CH_STATES>>),
+    Energy(Box<Engine<CH_STATES_ENERGY>>),
+}
+
+macro_rules! each {
+    ($self:expr, $e:ident => $body:expr) => {
+        match $self {
+            Inner::Plain($e) => $body,
+            Inner::Energy($e) => $body,
+        }
+    };
+}
+
+impl Simulation {
+    /// Validates the scenario and sets up the run at t = 0.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Scenario`] if the scenario is invalid.
+    pub fn new(scenario: &Scenario) -> Result<Self, SimulationError> {
+        let inner = if scenario.energy_accounting() {
+            Inner::Energy(Box::new(Engine::new(scenario)?))
+        } else {
+            Inner::Plain(Box::new(Engine::new(scenario)?))
+        };
+        Ok(Self { inner })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        each!(&self.inner, e => e.model())
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &State {
+        each!(&self.inner, e => e.state())
+    }
+
+    /// Simulated time now, s.
+    pub fn time_s(&self) -> f64 {
+        each!(&self.inner, e => e.time_s())
+    }
+
+    /// Whether the run has reached its duration.
+    pub fn finished(&self) -> bool {
+        each!(&self.inner, e => e.finished())
+    }
+
+    /// Integrator counters so far.
+    pub fn stats(&self) -> Stats {
+        each!(&self.inner, e => e.stats())
+    }
+
+    /// Whether the run accounts for energy (12-component channel vectors).
+    pub fn accounts_energy(&self) -> bool {
+        matches!(self.inner, Inner::Energy(_))
+    }
+
+    /// Runs to the end (or until the observer stops it), then returns the summary.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Integration`] on a numerical failure (naming the time and the
+    /// state component), [`SimulationError::Interrupted`] if the observer stops the run.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> Result<RunSummary, SimulationError> {
+        each!(&mut self.inner, e => e.run(observer))
+    }
+
+    /// Advances one PWM period (controllers, recorder, integration over the edges).
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::run`].
+    pub fn step_period(&mut self, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        each!(&mut self.inner, e => e.step_period(observer))
+    }
+
+    /// The summary of the run so far.
+    pub fn summary(&self, wall_time_s: f64) -> RunSummary {
+        each!(&self.inner, e => e.summary(wall_time_s))
+    }
+}
+
 /// The plunger mode of a channel at state `y` and time `t` ([`Valve::classify`]).
-fn classify(sys: &ChannelHeld<'_>, t: f64, y: &ChannelVector) -> PlungerMode {
+fn classify<const C: usize>(sys: &ChannelHeld<'_>, t: f64, y: &SVector<f64, C>) -> PlungerMode {
     let chamber = crate::thruster::ChamberState {
         liquid_mass_kg: y[model::channel::LIQUID],
         vapour_mass_kg: y[model::channel::VAPOUR],
@@ -1250,14 +1422,14 @@ fn classify(sys: &ChannelHeld<'_>, t: f64, y: &ChannelVector) -> PlungerMode {
 /// handled by the mode (or, without event location, by [`Valve::rates_constrained`]); a
 /// step that crosses a stop leaves the position a little beyond it (nanometres), where it
 /// would delay the next lift-off. The projection is applied where the integrator restarts.
-fn project_onto_stops(valve: &Valve, y: &mut ChannelVector) {
+fn project_onto_stops<const C: usize>(valve: &Valve, y: &mut SVector<f64, C>) {
     let stroke = valve.params().stroke_m;
     y[model::channel::POSITION] = y[model::channel::POSITION].clamp(0.0, stroke);
 }
 
 /// The name of component `i` of channel `c`'s integration state (for error messages).
 fn channel_component_name(c: usize, i: usize) -> String {
-    const NAMES: [&str; CH_STATES] = [
+    const NAMES: [&str; CH_STATES_ENERGY] = [
         "valve.position_m",
         // The integration variable: the current's deviation from its closed form.
         "valve.current_deviation_a",
@@ -1267,6 +1439,10 @@ fn channel_component_name(c: usize, i: usize) -> String {
         "expelled_mass_kg",
         "impulse_n_s",
         "drawn_mass_kg",
+        "heater_energy_j",
+        "coil_energy_j",
+        "loss_energy_j",
+        "propellant_energy_j",
     ];
     NAMES.get(i).map_or_else(|| format!("channel[{c}].state[{i}]"), |n| format!("channel[{c}].{n}"))
 }
@@ -1283,7 +1459,7 @@ mod tests {
         // the component, and the run stops instead of carrying it on.
         let mut scenario = Scenario::paper();
         scenario.duration_s = 0.01;
-        let mut sim = Simulation::new(&scenario).unwrap();
+        let mut sim = Engine::<CH_STATES>::new(&scenario).unwrap();
         sim.step_period(&mut Discard).unwrap();
         sim.y[model::Layout::PAPER.rate() + 1] = f64::NAN;
         match sim.step_period(&mut Discard) {

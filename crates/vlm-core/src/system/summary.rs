@@ -96,4 +96,44 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     /// Simulated seconds per wall second.
     pub real_time_factor: f64,
+    /// Power and energy, with energy accounting (`recorder.energy`, or a chip with the
+    /// energy balance); `None` (`null`) without it and in the coupled reference.
+    pub energy: Option<EnergySummary>,
+}
+
+/// One thruster's energies over the run, J.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct ThrusterEnergy {
+    /// Electrical energy into the heater, J.
+    pub heater_energy_j: f64,
+    /// Electrical energy into the valve coil, `integral V i dt`, J.
+    pub coil_energy_j: f64,
+    /// Heat the chip lost to its surroundings, J.
+    pub loss_energy_j: f64,
+    /// Heat the propellant took from the chip, J (0 under eq. (23)).
+    pub propellant_heat_j: f64,
+    /// Change of the chip's stored heat, `C (T_end - T_0)`, J.
+    pub stored_heat_j: f64,
+    /// Mean heater power, W.
+    pub mean_heater_power_w: f64,
+    /// Mean coil power, W.
+    pub mean_coil_power_w: f64,
+}
+
+/// Power and energy of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct EnergySummary {
+    /// Per thruster, in `thrusters` order.
+    pub thrusters: Vec<ThrusterEnergy>,
+    /// Electrical energy of the heaters and coils together, J.
+    pub electrical_energy_j: f64,
+    /// Mean electrical power over the run, W.
+    pub mean_electrical_power_w: f64,
+    /// Largest mean electrical power over one PWM period, W.
+    pub peak_electrical_power_w: f64,
+    /// Electrical energy per delivered impulse, J/(N s) (NaN without impulse).
+    pub energy_per_impulse_j_n_s: f64,
+    /// Largest relative error of the chips' energy balance, `|E_heater - E_stored - E_loss -
+    /// E_propellant| / E_heater` (round-off: the energies are quadratures of the same steps).
+    pub balance_relative_error: f64,
 }

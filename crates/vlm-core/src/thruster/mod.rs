@@ -77,6 +77,9 @@ pub struct ThrusterParams {
     pub vaporization: VaporizationParams,
     /// Chip temperature model (23) and heater (24).
     pub heater: HeaterParams,
+    /// The chip's thermal model: eq. (23) (`paper`, default) or its energy balance with the
+    /// propellant's heat (docs/model.md §4c).
+    pub thermal: crate::energy::ChipThermalParams,
 }
 
 impl Default for ThrusterParams {
@@ -99,6 +102,7 @@ impl Default for ThrusterParams {
             knee_pressure_pa: None,
             vaporization: VaporizationParams::default(),
             heater: HeaterParams::default(),
+            thermal: crate::energy::ChipThermalParams::default(),
         }
     }
 }
@@ -167,6 +171,7 @@ impl ThrusterParams {
         }
         self.vaporization.validate(&validate::path(prefix, "vaporization"))?;
         self.heater.validate(&validate::path(prefix, "heater"))?;
+        self.thermal.validate(&validate::path(prefix, "thermal"))?;
         Ok(())
     }
 

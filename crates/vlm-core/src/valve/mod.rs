@@ -406,8 +406,12 @@ impl Valve {
         self.rates_with_velocity(s, inputs, v)
     }
 
-    /// The reduced model in mode `mode`: rates of `[x, i]` and the outputs.
-    #[inline]
+    /// The reduced model in mode `mode`: rates of `[x, i]` and the outputs. (Always inlined:
+    /// it is the hot path of every channel right-hand side, and the compiler's own choice
+    /// changed with unrelated code around the call; performance.md.)
+    // Measured: the compiler's own choice changed with the code around the calls.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
     pub fn rates(&self, s: &ValveState, inputs: &ValveInputs, mode: PlungerMode) -> ValveRates {
         let v = match mode {
             PlungerMode::Free => self.net_force_n(s, inputs) / self.params.damping_n_s_m,
@@ -432,7 +436,9 @@ impl Valve {
         self.params.liquid_density_kg_m3 * q
     }
 
-    #[inline]
+    // Measured: the compiler's own choice changed with the code around the calls.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
     fn rates_with_velocity(&self, s: &ValveState, inputs: &ValveInputs, v: f64) -> ValveRates {
         let p = &self.params;
         let x = s.position_m;
