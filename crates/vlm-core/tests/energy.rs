@@ -124,18 +124,70 @@ fn at_steady_thrust_the_heater_supplies_the_steady_flow_energy() {
     assert!((heater - steady).abs() < 0.02 * steady, "heater {heater} W, steady-flow {steady} W");
 }
 
-/// A heater on a 5 V supply (1.1 W at 400 K through eq. (24)'s 22 Ohm) cannot give a
-/// 1.25 mN chip its 3.2 W: the power sits at `V^2 / R(T)` and the chip cools.
+/// A heater on an 8 V supply (2.9 W at 400 K through eq. (24)'s 22 Ohm) cannot give a
+/// 1.25 mN chip its 3.2 W: the power sits at `V^2 / R(T)` and the chip cools; once it is
+/// colder than its feed the run stops with the reason (the model has no limit there).
 #[test]
 fn a_supply_limited_heater_saturates_at_v_squared_over_r() {
     let mut sc = shipped("paper_energy");
-    sc.duration_s = 5.0;
+    sc.duration_s = 3.0;
     sc.heater_drive =
-        HeaterDrive::SupplyLimited { temperature_k: 400.0, gain_w_k: 1.0, supply_voltage_v: 5.0 };
+        HeaterDrive::SupplyLimited { temperature_k: 400.0, gain_w_k: 1.0, supply_voltage_v: 8.0 };
     sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![1.25e-3; 4] }];
     let (_, samples) = run(&sc);
     let last = samples.last().unwrap().channels()[0];
     let r = sc.thruster.heater.resistance_at_ohm(last.chip_temperature_k);
-    assert!((last.heater_power_w - 25.0 / r).abs() <= 1e-12 * last.heater_power_w, "{last:?}");
+    assert!((last.heater_power_w - 64.0 / r).abs() <= 1e-12 * last.heater_power_w, "{last:?}");
     assert!(last.chip_temperature_k < 390.0, "{}", last.chip_temperature_k);
+    sc.duration_s = 60.0;
+    let err = Simulation::new(&sc).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("channel[0].chamber.chip_temperature_k") && text.contains("below its feed temperature"),
+        "{text}"
+    );
+}
+
+fn pi_run(supply_voltage_v: f64, flow_s: f64) -> Vec<Sample> {
+    let mut sc = shipped("paper_energy");
+    sc.duration_s = flow_s + 20.0;
+    sc.heater_drive = HeaterDrive::Pi { temperature_k: 400.0, kp_w_k: 1.0, ki_w_k_s: 5.0, supply_voltage_v };
+    sc.commands = vec![
+        Command::Thrust { at_s: 0.0, thrust_n: vec![1.25e-3; 4] },
+        Command::Thrust { at_s: flow_s, thrust_n: vec![0.0; 4] },
+    ];
+    run(&sc).1
+}
+
+/// The sampled PI heater controller removes the set-point law's droop under flow, and its
+/// conditional integration keeps a saturated supply from winding it up.
+#[test]
+fn a_pi_heater_holds_the_set_point_under_flow_without_windup() {
+    let at = |s: &[Sample], t: f64| s.iter().rev().find(|x| x.time_s <= t).unwrap().channels()[0];
+    let peak_after = |s: &[Sample], t: f64| {
+        s.iter().filter(|x| x.time_s > t).map(|x| x.channels()[0].chip_temperature_k).fold(f64::MIN, f64::max)
+    };
+    let samples = pi_run(13.0, 20.0);
+    // The proportional law leaves 3.2 K at 1.25 mN (validation.md §10); the PI, none: within
+    // 0.01 K of 400 K after 20 s of flow (the integrator's time constant is 0.2 s).
+    let hot = at(&samples, 19.99);
+    assert!((hot.chip_temperature_k - 400.0).abs() < 0.01, "{}", hot.chip_temperature_k);
+    assert!(hot.heater_power_w > 3.0, "{}", hot.heater_power_w);
+    // When the flow stops the integral's power, about the propellant's heat, is suddenly in
+    // excess; the proportional term balances it at `I / k_p` above the set point and the
+    // integral then removes it: the peak stays below `400 K + P / k_p` (k_p = 1 W/K).
+    assert!(peak_after(&samples, 20.0) < 400.0 + hot.heater_power_w, "{}", peak_after(&samples, 20.0));
+    assert!((at(&samples, 39.99).chip_temperature_k - 400.0).abs() < 0.01);
+    // An 8 V supply (2.9 W at 400 K) saturates for 3 s of 1.25 mN: the chip cools with the
+    // heater at V^2/R(T). Without anti-windup the integral would grow by k_i e T, some
+    // 200 W over those 3 s, and hold the heater at full power long after the flow stops;
+    // with it the integral holds no more than the supply gives, and the peak stays below
+    // `400 K + V^2 / (R(400 K) k_p)`.
+    let weak = pi_run(8.0, 3.0);
+    let cold = at(&weak, 2.99);
+    let h = shipped("paper_energy").thruster.heater;
+    assert!((cold.heater_power_w - 64.0 / h.resistance_at_ohm(cold.chip_temperature_k)).abs() < 1e-9);
+    assert!(cold.chip_temperature_k < 390.0, "{}", cold.chip_temperature_k);
+    let peak = peak_after(&weak, 3.0);
+    assert!(peak < 400.0 + 64.0 / h.resistance_at_ohm(400.0), "windup: {peak}");
 }

@@ -184,6 +184,30 @@ pub enum HeaterDrive {
         /// Supply voltage, V.
         supply_voltage_v: f64,
     },
+    /// A sampled PI temperature controller with anti-windup (docs/model.md §4c): at each PWM
+    /// period start `t_k` it sets `P_k = clamp(P_hold + k_p e_k + I_k, 0, V^2 / R(T_k))`,
+    /// `e_k = T_set - T(t_k)`, and integrates `I_{k+1} = I_k + k_i e_k T` unless the
+    /// command is saturated and the error would drive it further (conditional
+    /// integration); over the period the heater gets `min(P_k, V^2 / R(T))` from its
+    /// supply.
+    Pi {
+        /// Set point, K.
+        temperature_k: f64,
+        /// Proportional gain, W/K.
+        kp_w_k: f64,
+        /// Integral gain, W/(K s).
+        ki_w_k_s: f64,
+        /// Supply voltage, V.
+        supply_voltage_v: f64,
+    },
+    /// A held power from a supply of voltage `V`: `P = min(power_w, V^2 / R(T))` (what the
+    /// sampled [`Self::Pi`] holds over each period).
+    LimitedPower {
+        /// Commanded power, W.
+        power_w: f64,
+        /// Supply voltage, V.
+        supply_voltage_v: f64,
+    },
 }
 
 impl Default for HeaterDrive {
@@ -212,6 +236,16 @@ impl HeaterDrive {
                 validate::non_negative(prefix, "gain_w_k", gain_w_k)?;
                 validate::in_range(prefix, "supply_voltage_v", supply_voltage_v, 0.0, 1e3)
             }
+            Self::Pi { temperature_k, kp_w_k, ki_w_k_s, supply_voltage_v } => {
+                validate::in_range(prefix, "temperature_k", temperature_k, 200.0, 1000.0)?;
+                validate::in_range(prefix, "kp_w_k", kp_w_k, 0.0, 1e6)?;
+                validate::in_range(prefix, "ki_w_k_s", ki_w_k_s, 0.0, 1e6)?;
+                validate::in_range(prefix, "supply_voltage_v", supply_voltage_v, 0.0, 1e3)
+            }
+            Self::LimitedPower { power_w, supply_voltage_v } => {
+                validate::in_range(prefix, "power_w", power_w, 0.0, 1e6)?;
+                validate::in_range(prefix, "supply_voltage_v", supply_voltage_v, 0.0, 1e3)
+            }
         }
     }
 
@@ -232,6 +266,39 @@ impl HeaterDrive {
                 let max_w = supply_voltage_v * supply_voltage_v / heater.resistance_at_ohm(t_k);
                 (heater.holding_power_w(temperature_k) + gain_w_k * (temperature_k - t_k)).clamp(0.0, max_w)
             }
+            // Before its first sample the PI commands nothing (the run loop holds its
+            // command in `LimitedPower`).
+            Self::Pi { .. } => 0.0,
+            Self::LimitedPower { power_w, supply_voltage_v } => {
+                power_w.min(supply_voltage_v * supply_voltage_v / heater.resistance_at_ohm(t_k)).max(0.0)
+            }
         }
+    }
+}
+
+/// The state of a sampled PI heater controller ([`HeaterDrive::Pi`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HeaterPi {
+    /// The integral term, W.
+    pub integral_w: f64,
+}
+
+impl HeaterPi {
+    /// The command at chip temperature `t_k` for a `period_s` sample of `drive` (a
+    /// [`HeaterDrive::Pi`]; anything else commands its own power law), W, and the
+    /// integrator's update (conditional integration against windup).
+    pub fn sample(&mut self, drive: &HeaterDrive, heater: &HeaterParams, t_k: f64, period_s: f64) -> f64 {
+        let HeaterDrive::Pi { temperature_k, kp_w_k, ki_w_k_s, supply_voltage_v } = *drive else {
+            return drive.power_w(heater, t_k);
+        };
+        let max_w = supply_voltage_v * supply_voltage_v / heater.resistance_at_ohm(t_k);
+        let e = temperature_k - t_k;
+        let u = heater.holding_power_w(temperature_k) + kp_w_k * e + self.integral_w;
+        let command = u.clamp(0.0, max_w);
+        let winding_up = (u > max_w && e > 0.0) || (u < 0.0 && e < 0.0);
+        if !winding_up {
+            self.integral_w += ki_w_k_s * e * period_s;
+        }
+        command
     }
 }

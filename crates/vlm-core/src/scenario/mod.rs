@@ -728,8 +728,9 @@ impl Scenario {
                 format!("outside {t_lo}-{t_hi} K, the chip temperatures of the vapour-volume fit (16)-(17)"),
             );
         }
-        if let HeaterDrive::SetPoint { temperature_k, .. } | HeaterDrive::SupplyLimited { temperature_k, .. } =
-            self.heater_drive
+        if let HeaterDrive::SetPoint { temperature_k, .. }
+        | HeaterDrive::SupplyLimited { temperature_k, .. }
+        | HeaterDrive::Pi { temperature_k, .. } = self.heater_drive
             && !(t_lo..=t_hi).contains(&temperature_k)
         {
             warn(

@@ -37,7 +37,7 @@ use super::model::{
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, EnergySummary, RunSummary, ThrusterEnergy, ValveStep};
 use crate::attitude::{AllocationMethod, Allocator, EulerZyx, RigidBody, quaternion};
-use crate::control::ThrustPi;
+use crate::control::{HeaterDrive, HeaterPi, ThrustPi};
 use crate::faults::{Fault, PlungerHold};
 use crate::integrators::{IntegrationError, Stats, Tolerances};
 use crate::scenario::{Command, Coupling, Scenario, ScenarioError};
@@ -214,6 +214,8 @@ struct Engine<const C: usize> {
     unmet_torque_n_m: Vector3<f64>,
     /// Torque to thrusts ([`crate::attitude::allocation`]).
     allocator: Allocator,
+    /// The sampled heater controllers' states (`heater_drive.mode = "pi"`).
+    heater_pi: PerChannel<HeaterPi>,
     /// Thrusters taken out of the allocation by an isolated fault.
     isolated: PerChannel<bool>,
     duty: PerChannel<f64>,
@@ -282,26 +284,7 @@ where
         let y = model.initial_state(ini.chip_temperature_k, &q0, &omega0);
         let f_pwm_hz = s.valve.pwm_frequency_hz;
         let ip = s.integrator;
-        let mut tol = Tolerances::<C>::uniform(ip.rtol, 0.0);
-        for (k, a) in model::channel_absolute_tolerance().iter().enumerate() {
-            tol.atol[k] = a * ip.atol_scale;
-        }
-        // The energies are quadratures outside the error norm (`Tolerances::error_components`):
-        // the steps are those of the run without them.
-        tol.error_components = CH_STATES;
-        // The integration variable is the current's deviation from the closed form
-        // (`CurrentReference`), near zero while the current itself is not: its error is
-        // the current's error, measured against the coil's scale `rtol V / R_c`.
-        let i_scale_a = s.valve.supply_voltage_v / s.valve.coil_resistance_ohm;
-        let ci = model::channel::CURRENT;
-        tol.atol[ci] = tol.atol[ci].max(ip.rtol * i_scale_a);
-        tol.max_step_s = ip.max_step_s;
-        // A segment is at most one PWM period; the paper scenario needs at most ~60 steps
-        // there. The budget leaves a factor of 800 (and twice what max_step_s imposes), so
-        // that only a model made absurdly stiff by its parameters runs out of it, with an
-        // error naming the time and the component instead of a crawl.
-        tol.max_steps = STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64);
-        let stepper = Stepper::new(&ip, tol);
+        let stepper = Self::channel_stepper(&s, f_pwm_hz);
         let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
         let layout = model.layout();
@@ -340,6 +323,7 @@ where
             unmet_torque_n_m: Vector3::zeros(),
             allocator,
             isolated: [false; MAX_CHANNELS],
+            heater_pi: [HeaterPi::default(); MAX_CHANNELS],
             duty: [0.0; MAX_CHANNELS],
             modes: [PlungerMode::Seated; MAX_CHANNELS],
             events_located: 0,
@@ -351,6 +335,32 @@ where
             max_total_thrust_n: 0.0,
             sample: Sample::default(),
         })
+    }
+
+    /// One channel's integrator, with the scenario's tolerances (the same for every
+    /// channel: the shared valve's coil scale).
+    fn channel_stepper(s: &Scenario, f_pwm_hz: f64) -> Stepper<C> {
+        let ip = s.integrator;
+        let mut tol = Tolerances::<C>::uniform(ip.rtol, 0.0);
+        for (k, a) in model::channel_absolute_tolerance().iter().enumerate() {
+            tol.atol[k] = a * ip.atol_scale;
+        }
+        // The energies are quadratures outside the error norm (`Tolerances::error_components`):
+        // the steps are those of the run without them.
+        tol.error_components = CH_STATES;
+        // The integration variable is the current's deviation from the closed form
+        // (`CurrentReference`), near zero while the current itself is not: its error is
+        // the current's error, measured against the coil's scale `rtol V / R_c`.
+        let i_scale_a = s.valve.supply_voltage_v / s.valve.coil_resistance_ohm;
+        let ci = model::channel::CURRENT;
+        tol.atol[ci] = tol.atol[ci].max(ip.rtol * i_scale_a);
+        tol.max_step_s = ip.max_step_s;
+        // A segment is at most one PWM period; the paper scenario needs at most ~60 steps
+        // there. The budget leaves a factor of 800 (and twice what max_step_s imposes), so
+        // that only a model made absurdly stiff by its parameters runs out of it, with an
+        // error naming the time and the component instead of a crawl.
+        tol.max_steps = STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64);
+        Stepper::new(&ip, tol)
     }
 
     /// The model.
@@ -666,6 +676,16 @@ where
             self.torque_cmd_n_m = ac.gains.torque(&q, &target, &w);
             self.allocate();
         }
+        // Sampled heater controllers: the command held over the period.
+        for c in 0..self.n {
+            let law = self.nominal[c].heater;
+            if let HeaterDrive::Pi { supply_voltage_v, .. } = law {
+                let t_k = self.y[model::channel_index(c, model::channel::CHIP_TEMPERATURE)];
+                let chan = self.model.channel_mut(c);
+                let power_w = self.heater_pi[c].sample(&law, &chan.thruster.params().heater, t_k, period_s);
+                chan.heater = HeaterDrive::LimitedPower { power_w, supply_voltage_v };
+            }
+        }
         // Valve PI loops (38): measured thrust from the chamber state at t_k.
         let thrust = self.model.thrusts_n(&self.y);
         let p_tank = self.model.tank_pressure_pa(&self.y);
@@ -915,15 +935,44 @@ where
     /// that is not: a non-finite value is never carried on (nor normalised into a valid one).
     fn check_finite(&self, t_s: f64) -> Result<(), SimulationError> {
         let lay = self.model.layout();
-        match self.y.iter().take(lay.len()).position(|v| !v.is_finite()) {
-            None => Ok(()),
-            Some(i) => Err(SimulationError::Integration {
+        if let Some(i) = self.y.iter().take(lay.len()).position(|v| !v.is_finite()) {
+            return Err(SimulationError::Integration {
                 time_s: t_s,
                 component: lay.state_name(i),
                 value: self.y[i],
                 reason: "the state is not finite at the end of a PWM period".to_owned(),
-            }),
+            });
         }
+        self.check_chips(t_s)
+    }
+
+    /// Under the energy balance, a chip colder than the liquid that feeds it is outside the
+    /// model: the vaporisation (16)-(18) goes on taking its latent heat however cold the chip
+    /// (nothing in it stops a chip too cold to boil), so a heater that cannot keep up would
+    /// take the temperature down without bound. The run stops there, naming the thruster.
+    fn check_chips(&self, t_s: f64) -> Result<(), SimulationError> {
+        for (c, chan) in self.model.channels().iter().enumerate() {
+            if chan.energy.is_none() {
+                continue;
+            }
+            let i = model::channel_index(c, model::channel::CHIP_TEMPERATURE);
+            let feed_k = chan.thruster.params().thermal.feed_temperature_k;
+            if self.y[i] < feed_k {
+                return Err(SimulationError::Integration {
+                    time_s: t_s,
+                    component: self.model.layout().state_name(i),
+                    value: self.y[i],
+                    reason: format!(
+                        "the chip has cooled below its feed temperature ({feed_k} K): its heater \
+                         cannot supply the heat the propellant takes, and the vaporisation model \
+                         (16)-(18) has no limit for a chip too cold to boil the liquid \
+                         (docs/model.md §4c); give the heater more supply voltage or the \
+                         thruster less flow"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The period on one integrator of the whole state (`integrator.coupling = "coupled"`):
