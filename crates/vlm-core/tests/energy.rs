@@ -191,3 +191,20 @@ fn a_pi_heater_holds_the_set_point_under_flow_without_windup() {
     let peak = peak_after(&weak, 3.0);
     assert!(peak < 400.0 + 64.0 / h.resistance_at_ohm(400.0), "windup: {peak}");
 }
+
+/// The coupled reference integrates the chip's energy balance too (its right-hand side takes
+/// the energy path for such a chip): the chip dips under flow as in partitioned stepping.
+#[test]
+fn the_coupled_reference_uses_the_energy_balance() {
+    let mut sc = shipped("paper_energy");
+    sc.duration_s = 1.0;
+    sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![1.25e-3; 4] }];
+    let (_, partitioned) = run(&sc);
+    sc.integrator.coupling = vlm_core::scenario::Coupling::Coupled;
+    let (s, coupled) = run(&sc);
+    assert!(s.energy.is_none(), "no accounting in the coupled reference");
+    let (a, b) = (partitioned.last().unwrap().channels()[0], coupled.last().unwrap().channels()[0]);
+    assert!(b.chip_temperature_k < 399.0, "{}", b.chip_temperature_k);
+    // The two steppings agree to their tolerance (validation.md §7: well below 0.01 K).
+    assert!((a.chip_temperature_k - b.chip_temperature_k).abs() < 0.01, "{a:?} {b:?}");
+}

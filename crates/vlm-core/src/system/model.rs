@@ -557,7 +557,18 @@ impl Model {
             let mut dc = ChannelVector::zeros();
             let mode = modes.map(|m| m[c]);
             let ch_sample = sample.as_deref_mut().map(|s| &mut s.channel_samples[c]);
-            let f = chan.rates(&yc, voltage_v[c], mode, p_tank, tank_has_liquid, &mut dc, ch_sample);
+            let f = if chan.energy.is_some() {
+                // The energy balance lives in the 12-component instance (its quadratures
+                // are not needed here).
+                let wide: SVector<f64, CH_STATES_ENERGY> = Self::channel_vector(lay, y, c);
+                let mut d_wide = SVector::<f64, CH_STATES_ENERGY>::zeros();
+                let f =
+                    chan.rates(&wide, voltage_v[c], mode, p_tank, tank_has_liquid, &mut d_wide, ch_sample);
+                dc.copy_from(&d_wide.fixed_rows::<CH_STATES>(0));
+                f
+            } else {
+                chan.rates(&yc, voltage_v[c], mode, p_tank, tank_has_liquid, &mut dc, ch_sample)
+            };
             let base = channel_index(c, 0);
             for k in 0..CHANNEL_STRIDE {
                 dydt[base + k] = dc[k];
@@ -722,7 +733,10 @@ impl Channel {
         d[ch::EXPELLED] = cr.nozzle.mass_flow_kg_s;
         d[ch::IMPULSE] = cr.nozzle.thrust_n;
         d[ch::DRAWN] = m1;
-        if C > CH_STATES || self.energy.is_some() {
+        // A chip with the energy balance is always integrated with the 12-component vector
+        // (`Simulation` picks that engine; `Model::evaluate` widens the vector for it), so
+        // the 8-component instance has no energy path at all.
+        if C > CH_STATES {
             self.energy_rates(yc, voltage_v, power, p1, m1, cr.vaporization_kg_s, d);
         }
         if let Some(ch) = sample {
