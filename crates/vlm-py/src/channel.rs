@@ -121,13 +121,7 @@ impl PyChannelModel {
     fn new(scenario: &Bound<'_, PyScenario>, thruster: usize) -> PyResult<Self> {
         let scenario = scenario.get();
         let sim = Simulation::new(&scenario.inner).map_err(RunError::from)?;
-        let n = sim.model().channels().len();
-        if thruster >= n {
-            return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                "thruster = {thruster}: must be an index into the scenario's thrusters, 0 to {}",
-                n - 1
-            )));
-        }
+        check_thruster(thruster, sim.model().channels().len())?;
         Ok(Self {
             channel: sim.model().channel(thruster).clone(),
             chip_temperature_k: scenario.inner.initial.chip_temperature_k,
@@ -262,4 +256,15 @@ impl PyChannelModel {
     fn __repr__(&self) -> String {
         format!("ChannelModel(state_names={CHANNEL_STATE_NAMES:?})")
     }
+}
+
+/// `thruster` must index one of the scenario's `n` thrusters.
+pub(crate) fn check_thruster(thruster: usize, n: usize) -> PyResult<()> {
+    if thruster < n {
+        return Ok(());
+    }
+    Err(pyo3::exceptions::PyValueError::new_err(format!(
+        "thruster = {thruster}: must be an index into the scenario's thrusters, 0 to {}",
+        n - 1
+    )))
 }

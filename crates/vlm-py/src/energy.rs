@@ -72,13 +72,7 @@ pub fn nozzle<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let p1 = finite("chamber_pressure_pa", chamber_pressure_pa)?;
     let sim = Simulation::new(&scenario.get().inner).map_err(RunError::from)?;
-    let n = sim.model().channels().len();
-    if thruster >= n {
-        return Err(PyValueError::new_err(format!(
-            "thruster = {thruster}: must be an index into the scenario's thrusters, 0 to {}",
-            n - 1
-        )));
-    }
+    crate::channel::check_thruster(thruster, sim.model().channels().len())?;
     let th = &sim.model().channel(thruster).thruster;
     let out = th.nozzle().evaluate(th.vapour(), p1);
     let d = PyDict::new(py);

@@ -223,9 +223,9 @@ const MINOR_RANK_TOL: f64 = 1e-12;
 /// Singular values of `B` below this fraction of the largest count as zero in stage 2.
 const RANGE_RANK_TOL: f64 = 1e-9;
 
-/// Null vector of a 3 × 4 matrix, same arithmetic as `ThrusterGeometry::null_vector`; also
-/// returns the largest minor magnitude (for the error message).
-fn null_vector(b: &Matrix3x4<f64>) -> (Option<Vector4<f64>>, f64) {
+/// Null vector of a 3 × 4 matrix (`ThrusterGeometry::null_vector` is this); also returns
+/// the largest minor magnitude (for the error message).
+pub(crate) fn null_vector(b: &Matrix3x4<f64>) -> (Option<Vector4<f64>>, f64) {
     let minor = |skip: usize| {
         let cols: [usize; 3] = match skip {
             0 => [1, 2, 3],

@@ -181,24 +181,7 @@ impl ThrusterGeometry {
     /// `[1, 1, 1, 1]`. Built from the signed 3×3 minors of `B` (Cramer), so no decomposition
     /// (and no allocation) is needed.
     pub fn null_vector(&self) -> Option<Vector4<f64>> {
-        let b = self.torque_matrix();
-        let minor = |skip: usize| {
-            let cols: [usize; 3] = match skip {
-                0 => [1, 2, 3],
-                1 => [0, 2, 3],
-                2 => [0, 1, 3],
-                _ => [0, 1, 2],
-            };
-            Matrix3::from_fn(|r, c| b[(r, cols[c])]).determinant()
-        };
-        let n = Vector4::new(minor(0), -minor(1), minor(2), -minor(3));
-        let scale = n.amax();
-        let col_scale = b.amax();
-        if scale.is_nan() || scale <= 1e-12 * col_scale * col_scale * col_scale {
-            return None;
-        }
-        let n = n / scale;
-        Some(if n.sum() < 0.0 { -n } else { n })
+        super::allocation::null_vector(&self.torque_matrix()).0
     }
 
     /// `true` if the torque vectors `d_i × e_i` positively span R³ (every torque direction is

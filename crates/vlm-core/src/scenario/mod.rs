@@ -272,17 +272,37 @@ impl Scenario {
     /// A [`ParameterError`] on `attitude_control.allocation` when the method does not suit
     /// the layout (the closed form needs four thrusters of rank 3).
     pub fn allocator(&self) -> Result<Allocator, ParameterError> {
+        self.allocator_without(&[])
+    }
+
+    /// [`Self::allocator`] with the thrusters marked in `isolated` taken out (limit 0), by
+    /// least squares when any is (the closed form needs all four).
+    ///
+    /// # Errors
+    /// As [`Self::allocator`].
+    pub fn allocator_without(&self, isolated: &[bool]) -> Result<Allocator, ParameterError> {
         let columns: Vec<_> = self
             .thrusters
             .iter()
             .map(|t| crate::system::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
             .collect();
+        let off = |k: usize| isolated.get(k).copied().unwrap_or(false);
         let limits: Vec<f64> = self
             .thrusters
             .iter()
-            .map(|t| t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n))
+            .enumerate()
+            .map(
+                |(k, t)| {
+                    if off(k) { 0.0 } else { t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n) }
+                },
+            )
             .collect();
-        Allocator::new(&columns, &limits, self.attitude_control.allocation).map_err(|e| {
+        let method = if isolated.iter().any(|&x| x) {
+            AllocationMethod::LeastSquares
+        } else {
+            self.attitude_control.allocation
+        };
+        Allocator::new(&columns, &limits, method).map_err(|e| {
             ParameterError::new(
                 "attitude_control.allocation",
                 format!("{:?}", self.attitude_control.allocation).to_lowercase(),

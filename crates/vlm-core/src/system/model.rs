@@ -846,22 +846,10 @@ impl Channel {
         if self.faults.any() {
             return self.faulty_events(yc, voltage_v, mode, p_tank_pa);
         }
-        let th = &self.thruster;
-        let p = th.params();
-        let chamber =
-            ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
-        let p1 = th.pressure_pa(&chamber);
-        let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
-        let vs = ValveState { position_m: yc[0], current_a: yc[1] };
-        let v_av = vaporization::average_vapour_volume_m3(&p.vaporization, chamber.chip_temperature_k, p1);
         // The valve flow of `rates` (which does not depend on the mode), without the rest.
-        let m1 = self.valve.mass_flow_at_kg_s(vs.position_m, &vin);
-        [
-            self.valve.mode_event(&vs, &vin, mode),
-            p1 - th.vapour().knee_pa(),
-            p.chamber_volume_m3 - v_av,
-            vaporization::unlimited_vaporization_kg_s(p, v_av, th.vapour_volume_m3(&chamber), m1),
-        ]
+        self.event_values(yc, voltage_v, p_tank_pa, |vs, vin| {
+            (self.valve.mass_flow_at_kg_s(vs.position_m, vin), self.valve.mode_event(vs, vin, mode))
+        })
     }
 
     /// [`Self::events`] under the channel's faults: a stuck plunger has no contact events, an
@@ -875,21 +863,39 @@ impl Channel {
         mode: PlungerMode,
         p_tank_pa: f64,
     ) -> [f64; EVENTS_PER_CHANNEL] {
+        self.event_values(yc, voltage_v, p_tank_pa, |vs, vin| {
+            let vs = ValveState { current_a: if self.faults.coil_open { 0.0 } else { vs.current_a }, ..*vs };
+            let m1 = self.faulty_valve_rates(&vs, vin, Some(mode)).mass_flow_kg_s;
+            let g = if self.faults.plunger == PlungerHold::Stuck {
+                1.0
+            } else {
+                self.valve.mode_event(&vs, vin, mode)
+            };
+            (m1, g)
+        })
+    }
+
+    /// The event functions of [`Self::events`], with `valve` giving the valve flow and the
+    /// plunger mode's event at the valve state and inputs.
+    // Measured: left to the compiler, the healthy path costs 0.2 % more (performance.md).
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn event_values<const C: usize>(
+        &self,
+        yc: &SVector<f64, C>,
+        voltage_v: f64,
+        p_tank_pa: f64,
+        valve: impl Fn(&ValveState, &ValveInputs) -> (f64, f64),
+    ) -> [f64; EVENTS_PER_CHANNEL] {
         let th = &self.thruster;
         let p = th.params();
         let chamber =
             ChamberState { liquid_mass_kg: yc[2], vapour_mass_kg: yc[3], chip_temperature_k: yc[4] };
         let p1 = th.pressure_pa(&chamber);
         let vin = ValveInputs { voltage_v, inlet_pressure_pa: p_tank_pa, outlet_pressure_pa: p1 };
-        let current_a = if self.faults.coil_open { 0.0 } else { yc[1] };
-        let vs = ValveState { position_m: yc[0], current_a };
+        let vs = ValveState { position_m: yc[0], current_a: yc[1] };
         let v_av = vaporization::average_vapour_volume_m3(&p.vaporization, chamber.chip_temperature_k, p1);
-        let m1 = self.faulty_valve_rates(&vs, &vin, Some(mode)).mass_flow_kg_s;
-        let g_mode = if self.faults.plunger == PlungerHold::Stuck {
-            1.0
-        } else {
-            self.valve.mode_event(&vs, &vin, mode)
-        };
+        let (m1, g_mode) = valve(&vs, &vin);
         [
             g_mode,
             p1 - th.vapour().knee_pa(),

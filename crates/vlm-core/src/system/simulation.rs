@@ -36,7 +36,7 @@ use super::model::{
 };
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, EnergySummary, RunSummary, ThrusterEnergy, ValveStep};
-use crate::attitude::{AllocationMethod, Allocator, EulerZyx, RigidBody, quaternion};
+use crate::attitude::{Allocator, EulerZyx, RigidBody, quaternion};
 use crate::control::{HeaterDrive, HeaterPi, ThrustPi};
 use crate::faults::{Fault, PlungerHold};
 use crate::integrators::{IntegrationError, Stats, Tolerances};
@@ -554,22 +554,8 @@ where
     /// four thrusters). At command time only, not in the periods between.
     fn isolate(&mut self, c: usize) {
         self.isolated[c] = true;
-        let columns: Vec<_> = self.model.mountings().iter().map(|m| m.torque_arm_m).collect();
-        let ac = &self.scenario.attitude_control;
-        let limits: Vec<f64> = self
-            .scenario
-            .thrusters
-            .iter()
-            .enumerate()
-            .map(|(k, t)| if self.isolated[k] { 0.0 } else { t.max_thrust_n.unwrap_or(ac.max_thrust_n) })
-            .collect();
-        let method = match ac.allocation {
-            AllocationMethod::Auto | AllocationMethod::MinimumThrust | AllocationMethod::LeastSquares => {
-                AllocationMethod::LeastSquares
-            }
-        };
         // Valid columns and limits (checked with the scenario): least squares takes any.
-        if let Ok(a) = Allocator::new(&columns, &limits, method) {
+        if let Ok(a) = self.scenario.allocator_without(&self.isolated[..self.n]) {
             self.allocator = a;
         }
     }
