@@ -222,6 +222,25 @@ impl<const N: usize> Dopri5<N> {
         self.h_next_s
     }
 
+    /// Whether `other` continues exactly as `self` from the same state: everything but the
+    /// counters is equal (tolerances, proposal, controller memory, FSAL derivative).
+    #[must_use]
+    pub fn same_course(&self, other: &Self) -> bool {
+        self.h_next_s == other.h_next_s
+            && self.first_step_s == other.first_step_s
+            && self.facold_beta.to_bits() == other.facold_beta.to_bits()
+            && self.fsal == other.fsal
+            && self.tol == other.tol
+    }
+
+    /// Takes over `other`'s course (everything but the counters), adding `work` to the
+    /// counters: what `self` would have become doing `other`'s integration.
+    pub fn follow(&mut self, other: &Self, work: Stats) {
+        let stats = self.stats.plus(work);
+        self.clone_from(other);
+        self.stats = stats;
+    }
+
     /// Replaces the step size the next call tries first (`None`: estimate one).
     pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
         self.h_next_s = h_s;

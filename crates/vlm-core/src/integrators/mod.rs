@@ -79,6 +79,30 @@ pub struct Stats {
     pub jacobian_evaluations: u64,
 }
 
+impl Stats {
+    /// The counters of both.
+    #[must_use]
+    pub fn plus(self, o: Self) -> Self {
+        Self {
+            accepted_steps: self.accepted_steps + o.accepted_steps,
+            rejected_steps: self.rejected_steps + o.rejected_steps,
+            rhs_evaluations: self.rhs_evaluations + o.rhs_evaluations,
+            jacobian_evaluations: self.jacobian_evaluations + o.jacobian_evaluations,
+        }
+    }
+
+    /// The counters since `earlier` (a copy of the same counters taken before).
+    #[must_use]
+    pub fn since(self, earlier: Self) -> Self {
+        Self {
+            accepted_steps: self.accepted_steps - earlier.accepted_steps,
+            rejected_steps: self.rejected_steps - earlier.rejected_steps,
+            rhs_evaluations: self.rhs_evaluations - earlier.rhs_evaluations,
+            jacobian_evaluations: self.jacobian_evaluations - earlier.jacobian_evaluations,
+        }
+    }
+}
+
 /// A failure of an integrator: where in time and in the state it happened.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum IntegrationError {

@@ -286,6 +286,24 @@ impl<const N: usize> Rosenbrock23<N> {
         self.h_next_s
     }
 
+    /// Whether `other` continues exactly as `self` from the same state: everything but the
+    /// counters is equal (tolerances, proposal, FSAL derivative).
+    #[must_use]
+    pub fn same_course(&self, other: &Self) -> bool {
+        self.h_next_s == other.h_next_s
+            && self.first_step_s == other.first_step_s
+            && self.fsal == other.fsal
+            && self.tol == other.tol
+    }
+
+    /// Takes over `other`'s course (everything but the counters), adding `work` to the
+    /// counters: what `self` would have become doing `other`'s integration.
+    pub fn follow(&mut self, other: &Self, work: Stats) {
+        let stats = self.stats.plus(work);
+        self.clone_from(other);
+        self.stats = stats;
+    }
+
     /// Replaces the step size the next call tries first (`None`: estimate one).
     pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
         self.h_next_s = h_s;

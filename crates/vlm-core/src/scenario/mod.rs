@@ -341,7 +341,7 @@ impl Default for InitialConditions {
 pub struct ScenarioWarning {
     /// Dotted path of the field.
     pub field: String,
-    /// Its value.
+    /// Its value (NaN for a field that is not a number).
     pub value: f64,
     /// What goes wrong, and the value that would not.
     pub message: String,
@@ -349,7 +349,12 @@ pub struct ScenarioWarning {
 
 impl std::fmt::Display for ScenarioWarning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} = {}: {}", self.field, self.value, self.message)
+        if self.value.is_nan() {
+            // A warning about a field that is not a number (the value is in the message).
+            write!(f, "{}: {}", self.field, self.message)
+        } else {
+            write!(f, "{} = {}: {}", self.field, self.value, self.message)
+        }
     }
 }
 
@@ -381,6 +386,22 @@ pub enum Coupling {
     Coupled,
 }
 
+/// How PWM periods are advanced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Stepping {
+    /// Every channel integrated over every period, edges and events located (the
+    /// reference).
+    #[default]
+    Exact,
+    /// A channel in a periodic steady state repeats its last integrated period's
+    /// increments while its start, duty, heater drive and tank pressure stay within the
+    /// replay bounds (docs/model.md §10b), with exact periods at every command, near
+    /// depletion and at least every few hundred periods; partitioned coupling only (with
+    /// `coupled` or `recorder.pwm_edges` every period is exact, with a warning).
+    Fast,
+}
+
 /// Integrator settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -399,6 +420,8 @@ pub struct IntegratorParams {
     pub rk4_step_s: f64,
     /// How the state is split among integrators (default `partitioned`).
     pub coupling: Coupling,
+    /// `exact` (default) or `fast` (period replay, docs/model.md §10b).
+    pub stepping: Stepping,
 }
 
 impl Default for IntegratorParams {
@@ -410,6 +433,7 @@ impl Default for IntegratorParams {
             max_step_s: 5e-3,
             rk4_step_s: 2e-5,
             coupling: Coupling::Partitioned,
+            stepping: Stepping::Exact,
         }
     }
 }
@@ -687,6 +711,26 @@ impl Scenario {
         let mut warn = |field: &str, value: f64, message: String| {
             out.push(ScenarioWarning { field: field.to_owned(), value, message });
         };
+        if self.integrator.stepping == Stepping::Fast {
+            if self.integrator.coupling == Coupling::Coupled {
+                warn(
+                    "integrator.stepping",
+                    f64::NAN,
+                    "\"fast\" has no effect with integrator.coupling = \"coupled\": every period is \
+                     integrated exactly (fast stepping replays one channel's periods)"
+                        .to_owned(),
+                );
+            }
+            if self.recorder.pwm_edges {
+                warn(
+                    "integrator.stepping",
+                    f64::NAN,
+                    "\"fast\" has no effect with recorder.pwm_edges = true: every period is \
+                     integrated exactly to sample its edges"
+                        .to_owned(),
+                );
+            }
+        }
         // The chamber can reach the tank pressure: beyond the Antoine fit's range (11) the
         // saturation temperature is an extrapolation (and beyond 22 MPa water has no
         // saturation at all).

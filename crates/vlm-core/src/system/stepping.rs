@@ -156,6 +156,27 @@ where
         }
     }
 
+    /// Whether `other` goes on exactly as `self` from the same state and inputs: the same
+    /// method in the same internal state, counters aside.
+    pub(super) fn same_course(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Self::Dopri5(a), Self::Dopri5(b)) => a.same_course(b),
+            (Self::Rosenbrock(a), Self::Rosenbrock(b)) => a.same_course(b),
+            (Self::Rk4 { step_s: a, .. }, Self::Rk4 { step_s: b, .. }) => a.to_bits() == b.to_bits(),
+            _ => false,
+        }
+    }
+
+    /// Takes over `other`'s internal state (not its counters), adding `work` to the counters.
+    pub(super) fn follow(&mut self, other: &Self, work: Stats) {
+        match (self, other) {
+            (Self::Dopri5(a), Self::Dopri5(b)) => a.follow(b, work),
+            (Self::Rosenbrock(a), Self::Rosenbrock(b)) => a.follow(b, work),
+            (Self::Rk4 { stats, .. }, Self::Rk4 { .. }) => *stats = stats.plus(work),
+            _ => unreachable!("steppers of one run share their method"),
+        }
+    }
+
     pub(super) fn locates_events(&self) -> bool {
         !matches!(self, Self::Rk4 { .. })
     }

@@ -99,6 +99,9 @@ pub struct RunSummary {
     /// Power and energy, with energy accounting (`recorder.energy`, or a chip with the
     /// energy balance); `None` (`null`) without it and in the coupled reference.
     pub energy: Option<EnergySummary>,
+    /// What fast stepping did (`integrator.stepping = "fast"`); left out otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fast: Option<super::simulation::FastSummary>,
 }
 
 /// One thruster's energies over the run, J.

@@ -40,11 +40,17 @@ use crate::attitude::{Allocator, EulerZyx, RigidBody, quaternion};
 use crate::control::{HeaterDrive, HeaterPi, ThrustPi};
 use crate::faults::{Fault, PlungerHold};
 use crate::integrators::{IntegrationError, Stats, Tolerances};
-use crate::scenario::{Command, Coupling, Scenario, ScenarioError};
+use crate::scenario::{Command, Coupling, Scenario, ScenarioError, Stepping};
 use crate::tank::Tank;
 use crate::thruster::Thruster;
 use crate::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 use crate::valve::{PlungerMode, Valve};
+
+mod fast;
+mod sharing;
+
+use fast::FastStepping;
+pub use fast::{CONTRACT_IMPULSE, FastSummary};
 
 /// Per-channel storage of fixed capacity (the first `n` entries are used).
 type PerChannel<T> = [T; MAX_CHANNELS];
@@ -159,6 +165,7 @@ struct PeriodSnapshot<const C: usize> {
     step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
     modes: PerChannel<PlungerMode>,
     events_located: u64,
+    shared_channel_periods: u64,
     tank_draw_rate_kg_s: f64,
 }
 
@@ -232,6 +239,15 @@ struct Engine<const C: usize> {
     active_attitude: Option<ActiveAttitude>,
     max_total_thrust_n: f64,
     sample: Sample,
+    /// Per channel, the first channel with equal parameters ([`sharing`]).
+    parameter_class: PerChannel<usize>,
+    /// Channel periods taken from an identical channel instead of integrated ([`sharing`]).
+    shared_channel_periods: u64,
+    /// Period replay (`integrator.stepping = "fast"`, [`fast`]).
+    fast: Option<FastStepping<C>>,
+    /// Whether this period may be replayed (no command at its start, the tank cannot run
+    /// dry in it).
+    replay_this_period: bool,
 }
 
 impl<const C: usize> Engine<C>
@@ -288,7 +304,7 @@ where
         let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
         let layout = model.layout();
-        Ok(Self {
+        let mut engine = Self {
             pis: [ThrustPi::new(s.valve_control); MAX_CHANNELS],
             initial_propellant_kg: model.propellant_total_kg(&y),
             scenario: s,
@@ -334,7 +350,16 @@ where
             active_attitude: None,
             max_total_thrust_n: 0.0,
             sample: Sample::default(),
-        })
+            parameter_class: [0; MAX_CHANNELS],
+            shared_channel_periods: 0,
+            fast: (ip.stepping == Stepping::Fast
+                && ip.coupling == Coupling::Partitioned
+                && !scenario.recorder.pwm_edges)
+                .then(|| FastStepping::new(ip.rtol, ip.atol_scale)),
+            replay_this_period: false,
+        };
+        engine.parameter_class = engine.parameter_classes();
+        Ok(engine)
     }
 
     /// One channel's integrator, with the scenario's tolerances (the same for every
@@ -391,12 +416,7 @@ where
     pub fn stats(&self) -> Stats {
         let body = std::iter::once(self.body_stepper.stats())
             .chain(self.coupled.as_ref().map(CoupledStepper::stats));
-        self.steppers.iter().map(Stepper::stats).chain(body).fold(Stats::default(), |a, b| Stats {
-            accepted_steps: a.accepted_steps + b.accepted_steps,
-            rejected_steps: a.rejected_steps + b.rejected_steps,
-            rhs_evaluations: a.rhs_evaluations + b.rhs_evaluations,
-            jacobian_evaluations: a.jacobian_evaluations + b.jacobian_evaluations,
-        })
+        self.steppers.iter().map(Stepper::stats).chain(body).fold(Stats::default(), Stats::plus)
     }
 
     /// Runs to the end (or until the observer stops it), then returns the summary.
@@ -547,6 +567,10 @@ where
         }
         self.steppers[c].discontinuity();
         self.step_memory[c] = [None; STEP_MEMORY_SLOTS];
+        self.parameter_class = self.parameter_classes();
+        if let Some(f) = self.fast.as_mut() {
+            f.forget(c);
+        }
     }
 
     /// Takes thruster `c` out of the allocation (fault detection and isolation): its limit
@@ -651,7 +675,12 @@ where
         let t0 = self.time_of(k);
         let t1 = self.time_of(k + 1);
         let period_s = 1.0 / self.f_pwm_hz;
+        let commands_before = self.next_command;
         self.apply_commands(t0, observer);
+        let commanded = self.next_command != commands_before;
+        if commanded && let Some(f) = self.fast.as_mut() {
+            f.restart_chains();
+        }
         // Attitude PD law (37) and allocation.
         if let Some(target) = self.attitude_target
             && k.is_multiple_of(u64::from(self.scenario.attitude_control.period_divider))
@@ -694,6 +723,7 @@ where
         if k.is_multiple_of(self.record_every) {
             self.record(observer, t0);
         }
+        self.replay_this_period = !commanded;
         self.integrate_period(t0, t1, observer)?;
         self.period_index += 1;
         Ok(())
@@ -725,6 +755,7 @@ where
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
         if let Some(t_dry) = self.tank_dry_at_s {
+            self.replay_this_period = false;
             return self.integrate_period_with(t0, t1, t_dry.min(t0) - 1.0, observer);
         }
         let m_tank0 = self.y[TANK_LIQUID];
@@ -737,6 +768,7 @@ where
             // within the period, which is nil: the pressure falls as the tank empties).
             return self.integrate_period_with(t0, t1, f64::INFINITY, observer);
         }
+        self.replay_this_period = false;
         let snapshot = self.snapshot();
         let mut discard = Discard;
         self.integrate_period_with(t0, t1, f64::INFINITY, &mut discard)?;
@@ -797,6 +829,7 @@ where
             step_memory: self.step_memory,
             modes: self.modes,
             events_located: self.events_located,
+            shared_channel_periods: self.shared_channel_periods,
             tank_draw_rate_kg_s: self.tank_draw_rate_kg_s,
         }
     }
@@ -809,6 +842,7 @@ where
         self.step_memory = s.step_memory;
         self.modes = s.modes;
         self.events_located = s.events_located;
+        self.shared_channel_periods = s.shared_channel_periods;
         self.tank_draw_rate_kg_s = s.tank_draw_rate_kg_s;
     }
 
@@ -868,41 +902,7 @@ where
         if self.scenario.recorder.pwm_edges {
             self.integrate_channels_lockstep(t0, t1, edges, voltage, &tank, &mut yc, m_tank0, observer)?;
         } else {
-            // Nothing is read between the period's ends: each channel runs through its own
-            // falling edge only, never split at another channel's.
-            for c in 0..n {
-                let te = falls[c];
-                if te.is_finite() {
-                    self.integrate_channel_named(
-                        c,
-                        SegmentStart::Period,
-                        t0,
-                        te,
-                        voltage[c],
-                        &tank,
-                        &mut yc[c],
-                    )?;
-                    self.integrate_channel_named(
-                        c,
-                        SegmentStart::FallingEdge,
-                        te,
-                        t1,
-                        0.0,
-                        &tank,
-                        &mut yc[c],
-                    )?;
-                } else {
-                    self.integrate_channel_named(
-                        c,
-                        SegmentStart::Period,
-                        t0,
-                        t1,
-                        voltage[c],
-                        &tank,
-                        &mut yc[c],
-                    )?;
-                }
-            }
+            self.integrate_channels_own_edges(t0, t1, &falls, &voltage, &tank, &mut yc)?;
         }
         let electrical0_j: f64 = self.energy_j[..n].iter().map(|e| e[0] + e[1]).sum();
         self.sync_channels(&yc, m_tank0);
@@ -915,6 +915,51 @@ where
         self.tank_draw_rate_kg_s = drawn / (t1 - t0);
         self.advance_attitude(t0, t1, &impulse0)?;
         self.check_finite(t1)
+    }
+
+    /// Every channel over the period through its own falling edge only (nothing is read
+    /// between the period's ends, so no channel is split at another's edge): shared with
+    /// an identical channel ([`sharing`]), taken from its fit ([`fast`]), or integrated.
+    fn integrate_channels_own_edges(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        falls: &[f64; MAX_CHANNELS],
+        voltage: &[f64; MAX_CHANNELS],
+        tank: &TankOverPeriod,
+        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+    ) -> Result<(), SimulationError> {
+        let n = self.n;
+        // Nothing is read between the period's ends: each channel runs through its own
+        // falling edge only, never split at another channel's. A channel identical to an
+        // earlier one in everything that decides its period takes that one's result.
+        let source = self.period_sources(yc);
+        let mut work = [Stats::default(); MAX_CHANNELS];
+        let mut events = [0u64; MAX_CHANNELS];
+        for c in 0..n {
+            if source[c] != sharing::NONE {
+                let s = source[c];
+                self.repeat_period(c, s, yc, work[s], events[s]);
+                continue;
+            }
+            let start = yc[c];
+            if self.try_replay(c, &mut yc[c], tank.p0_pa) {
+                continue;
+            }
+            let (stats0, events0) = (self.steppers[c].stats(), self.events_located);
+            let te = falls[c];
+            if te.is_finite() {
+                self.integrate_channel_named(c, SegmentStart::Period, t0, te, voltage[c], tank, &mut yc[c])?;
+                self.integrate_channel_named(c, SegmentStart::FallingEdge, te, t1, 0.0, tank, &mut yc[c])?;
+            } else {
+                self.integrate_channel_named(c, SegmentStart::Period, t0, t1, voltage[c], tank, &mut yc[c])?;
+            }
+            work[c] = self.steppers[c].stats().since(stats0);
+            events[c] = self.events_located - events0;
+            self.record_exact(c, &start, &yc[c], tank.p0_pa, events[c]);
+        }
+
+        Ok(())
     }
 
     /// Every state component finite at the end of a period, or a failure naming the first
@@ -1247,10 +1292,7 @@ where
         let mut worst: f64 = 0.0;
         for (c, chan) in self.model.channels().iter().enumerate() {
             let [heater, coil, loss, prop] = self.energy_j[c];
-            let capacity_j_k = chan
-                .energy
-                .as_ref()
-                .map_or_else(|| 1.0 / chan.thruster.params().heater.gain_k_w_s, |e| e.heat_capacity_j_k);
+            let capacity_j_k = heat_capacity_j_k(chan);
             let t_k = self.y[model::channel_index(c, model::channel::CHIP_TEMPERATURE)];
             let stored = capacity_j_k * (t_k - t0_k);
             let scale = heater.abs().max(loss.abs()).max(stored.abs()).max(f64::MIN_POSITIVE);
@@ -1333,6 +1375,7 @@ where
             wall_time_s,
             real_time_factor: if wall_time_s > 0.0 { t / wall_time_s } else { f64::INFINITY },
             energy: self.energy_summary(t, impulse),
+            fast: self.fast_summary(impulse),
         }
     }
 }
@@ -1435,6 +1478,13 @@ impl Simulation {
 }
 
 /// The plunger mode of a channel at state `y` and time `t` ([`Valve::classify`]).
+/// The chip's heat capacity: the energy balance's, or `1 / K` of eq. (23).
+fn heat_capacity_j_k(chan: &Channel) -> f64 {
+    chan.energy
+        .as_ref()
+        .map_or_else(|| 1.0 / chan.thruster.params().heater.gain_k_w_s, |e| e.heat_capacity_j_k)
+}
+
 fn classify<const C: usize>(sys: &ChannelHeld<'_>, t: f64, y: &SVector<f64, C>) -> PlungerMode {
     let chamber = crate::thruster::ChamberState {
         liquid_mass_kg: y[model::channel::LIQUID],

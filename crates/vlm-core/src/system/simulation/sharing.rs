@@ -1,0 +1,90 @@
+//! Channels that repeat another channel's PWM period bit for bit.
+//!
+//! Partitioned stepping integrates each channel over a period from its own start vector,
+//! duty, coil voltage and integrator state, with the tank pressure shared
+//! ([`super::TankOverPeriod`]). Two channels with equal parameters (valve, thruster, heater
+//! drive, faults, thermal model) that enter a period with the same start vector, duty,
+//! plunger-mode history and integrator state (step proposal, controller memory, step
+//! memory) go through the same floating-point operations: the later one takes the earlier
+//! one's result instead of integrating it again. Symmetric layouts under symmetric commands
+//! (the paper's four thrusters in its thrust phase) integrate one channel in place of four,
+//! and the results are the same bits. The integrator counters count the work as if it had
+//! been done (so summaries do not change); [`super::Engine::shared_channel_periods`] counts
+//! what was saved.
+
+use nalgebra::{Const, DimMin, SVector};
+
+use super::{Engine, PerChannel};
+use crate::integrators::Stats;
+use crate::system::model::MAX_CHANNELS;
+
+/// No earlier channel to copy.
+pub(super) const NONE: usize = usize::MAX;
+
+/// Equal bits (not `==`: `-0.0` and `0.0` may go different ways, and a NaN never equals).
+fn same_vector<const C: usize>(a: &SVector<f64, C>, b: &SVector<f64, C>) -> bool {
+    a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+impl<const C: usize> Engine<C>
+where
+    Const<C>: DimMin<Const<C>, Output = Const<C>>,
+{
+    /// Per channel, the first channel of equal parameters (itself if none before it).
+    /// Computed when the run is set up and whenever a fault changes a channel.
+    pub(super) fn parameter_classes(&self) -> PerChannel<usize> {
+        let mut class = [0; MAX_CHANNELS];
+        for (c, k) in class.iter_mut().enumerate().take(self.n) {
+            *k = (0..c).find(|&o| self.model.channel(o) == self.model.channel(c)).unwrap_or(c);
+        }
+        class
+    }
+
+    /// Per channel, an earlier channel whose period this one repeats ([`NONE`]: integrate
+    /// it). `yc` are the start vectors.
+    pub(super) fn period_sources(&self, yc: &[SVector<f64, C>; MAX_CHANNELS]) -> PerChannel<usize> {
+        let mut source = [NONE; MAX_CHANNELS];
+        for c in 1..self.n {
+            let class = self.parameter_class[c];
+            if class == c {
+                continue;
+            }
+            source[c] = (class..c)
+                .find(|&o| {
+                    source[o] == NONE
+                        && self.parameter_class[o] == class
+                        && self.duty[o].to_bits() == self.duty[c].to_bits()
+                        && self.model.channel(o).heater == self.model.channel(c).heater
+                        && self.step_memory[o] == self.step_memory[c]
+                        && same_vector(&yc[o], &yc[c])
+                        && self.steppers[o].same_course(&self.steppers[c])
+                })
+                .unwrap_or(NONE);
+        }
+        source
+    }
+
+    /// Channel `c` takes the period of channel `s` (integrated just before, from the same
+    /// start): its end vector, integrator state and plunger mode, with `work` (what the
+    /// integration of `s` cost) added to its counters and `events` to the events located.
+    pub(super) fn repeat_period(
+        &mut self,
+        c: usize,
+        s: usize,
+        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+        work: Stats,
+        events: u64,
+    ) {
+        debug_assert!(s < c);
+        yc[c] = yc[s];
+        let (before, after) = self.steppers.split_at_mut(c);
+        after[0].follow(&before[s], work);
+        self.step_memory[c] = self.step_memory[s];
+        self.modes[c] = self.modes[s];
+        if let Some(f) = self.fast.as_mut() {
+            f.forget(c);
+        }
+        self.events_located += events;
+        self.shared_channel_periods += 1;
+    }
+}
