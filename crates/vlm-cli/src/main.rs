@@ -105,6 +105,11 @@ struct RunArgs {
     /// topics stay at --log-rate).
     #[arg(long)]
     pwm_detail: bool,
+    /// Fast stepping: sets the scenario's integrator.stepping to "fast" (periods taken from
+    /// a fitted model of each channel's PWM period map where it holds, docs/model.md §10c;
+    /// several times faster, within 1e-4 of the total impulse of exact stepping).
+    #[arg(long)]
+    fast: bool,
     /// Print the summary as one JSON object (the core's run summary) instead of the table.
     #[arg(long)]
     json: bool,
@@ -147,6 +152,7 @@ fn dispatch(cli: Cli) -> u8 {
             no_log: a.no_log,
             log_rate_hz: a.log_rate,
             pwm_detail: a.pwm_detail,
+            fast: a.fast,
             json: a.json,
             quiet: a.quiet,
         }),

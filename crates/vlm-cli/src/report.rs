@@ -114,6 +114,9 @@ pub fn table(s: &RunSummary, status: &str) -> String {
     if let Some(e) = &s.energy {
         energy_table(&mut out, e);
     }
+    if let Some(f) = &s.fast {
+        fast_table(&mut out, f);
+    }
     if !s.valve_steps.is_empty() {
         let _ = writeln!(out, "\nvalve-loop steps (rise: to within 10 % of the step)");
         let rows: Vec<Vec<String>> = s
@@ -170,6 +173,35 @@ pub fn table(s: &RunSummary, status: &str) -> String {
         );
     }
     out
+}
+
+/// What fast stepping did.
+fn fast_table(out: &mut String, f: &vlm_core::system::simulation::FastSummary) {
+    let _ = writeln!(out, "\nfast stepping (docs/model.md §10c)");
+    let row = |q: &str, v: String, unit: &str| vec![q.to_owned(), v, unit.to_owned()];
+    let count = |v: u64| v.to_string();
+    let rows = vec![
+        row("channel periods integrated", count(f.exact_channel_periods), ""),
+        row("channel periods from the fit", count(f.replayed_channel_periods), ""),
+        row("channel periods shared with a twin", count(f.shared_channel_periods), ""),
+        row("checks of the fit (out of sample)", count(f.checks), ""),
+        row("largest impulse error of a check", number(f.max_impulse_error), ""),
+        row("largest chip temperature error of a check", number(f.max_chip_temperature_error_k), "K"),
+        row("checks over a budget", count(f.checks_over_budget), ""),
+        row("estimated impulse error of the fit, sum", number(f.estimated_impulse_error_n_s), "N s"),
+    ];
+    grid(out, "  ", &["quantity", "value", "unit"], &rows, &[0, 2]);
+}
+
+/// The warning of a fast run whose estimated error exceeds the contract.
+pub fn fast_warning(f: &vlm_core::system::simulation::FastSummary, total_impulse_n_s: f64) -> String {
+    format!(
+        "fast stepping's estimated impulse error, {:.3e} N s, exceeds {} of the total impulse {:.6e} N s: \
+         rerun without --fast (integrator.stepping = \"exact\") for this scenario",
+        f.estimated_impulse_error_n_s,
+        vlm_core::system::simulation::CONTRACT_IMPULSE,
+        total_impulse_n_s
+    )
 }
 
 /// The power and energy table of a run with energy accounting.

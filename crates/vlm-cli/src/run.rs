@@ -47,6 +47,8 @@ pub struct RunOptions {
     pub log_rate_hz: Option<f64>,
     /// Log the valves at every PWM period and edge.
     pub pwm_detail: bool,
+    /// Fast stepping (`integrator.stepping = "fast"`).
+    pub fast: bool,
     /// Print the summary as one JSON object.
     pub json: bool,
     /// No progress bar, no notes on stderr.
@@ -319,6 +321,9 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
     } else {
         scenario.recorder.rate_hz = requested_hz;
     }
+    if opts.fast {
+        scenario.integrator.stepping = vlm_core::scenario::Stepping::Fast;
+    }
     scenario.validate().map_err(|error| InputError::Parameter { file: source.clone(), error })?;
     let sim = Simulation::new(&scenario).map_err(|e| match e {
         SimulationError::Scenario(ScenarioError::Parameter(error)) => {
@@ -486,6 +491,11 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     });
     let wall_s = wall.elapsed().as_secs_f64();
     let (summary, outcome) = conclude(result, log_error, &p.sim, wall_s);
+    if let Some(f) = &summary.fast
+        && !f.within_contract
+    {
+        say(opts.quiet, &format!("warning: {}", report::fast_warning(f, summary.total_impulse_n_s)));
+    }
 
     // Finish the log: a closing event, the summary metadata, the summary section.
     let log_result = log.map(|(plan, l)| {
