@@ -15,7 +15,8 @@ CARGO ?= cargo
 PYTHON ?= python3
 VENV ?= .venv
 # Loose pins; mirror pyproject.toml ([build-system] and the `test` extra).
-VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7"
+VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7" \
+	"dask>=2024.8" "distributed>=2024.8" "pyarrow>=14" "tqdm>=4.66"
 
 VENV_PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.stamp
@@ -89,12 +90,14 @@ run:
 bench: build-python-release
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches
 	$(VENV_PY) benches/python/bench_python.py
+	$(VENV_PY) benches/python/bench_distributed.py
 
 # Every bench once (criterion's --test mode; the Python benches --quick, on the dev build
 # `make test` installs): they must keep running, they are not measured here.
 bench-smoke: build-python
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches -- --test
 	$(VENV_PY) benches/python/bench_python.py --quick
+	$(VENV_PY) benches/python/bench_distributed.py --quick
 
 lint:
 	$(CARGO) fmt --all --check

@@ -17,7 +17,10 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
   ``tank.pressure_pa``, ``attitude.euler_deg.roll``, ...), ``run.summary`` (the fields of
   ``vlm run --json``) and ``run.to_pandas()`` (needs pandas).
 - :func:`sweep`: many variants in parallel (rayon, GIL released), one numpy array per
-  scalar summary field plus ``error``; results do not depend on ``threads``. A SALib
+  scalar summary field plus ``error``; results do not depend on ``threads``. With
+  ``client=`` (a ``dask.distributed.Client``) the variants go to the cluster in chunks;
+  with ``store=DIR`` they are streamed to a resumable Parquet dataset; ``progress`` shows
+  a tqdm bar. A SALib
   sample matrix ``X`` (one column per parameter) goes in as
   ``vlm.sweep(scenario, dict(zip(problem["names"], X.T)))``, and any output array of the
   result is the ``Y`` that ``SALib.analyze.sobol.analyze(problem, Y)`` (or ``morris``)
@@ -53,8 +56,8 @@ from vlm._vlm import (
     nozzle,
     required_heater_power,
     simulate,
-    sweep,
 )
+from vlm._sweep import sweep
 
 __all__ = [
     "ChannelModel",

@@ -6,7 +6,8 @@
 //! the cancel flag is set, which every run polls through `Observer::keep_going` once per PWM
 //! period (5 ms of simulated time); the caller waits for the worker to wind down (a few
 //! milliseconds) and re-raises the handler's exception. Other Python threads run freely
-//! meanwhile: the GIL is only held for the signal check.
+//! meanwhile: the GIL is only held for the signal check. [`run_with_poll`] also calls a hook
+//! there (a sweep's progress callback); an exception it raises stops the work the same way.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
@@ -33,6 +34,21 @@ pub fn run<T, F>(py: Python<'_>, work: F) -> PyResult<T>
 where
     T: Send,
     F: FnOnce(&AtomicBool) -> T + Send,
+{
+    run_with_poll(py, work, || Ok(()))
+}
+
+/// [`run`], calling `poll` (with the GIL) after each signal check while the work goes on.
+///
+/// # Errors
+///
+/// As [`run`]; also the error `poll` returned (the work is cancelled first, and `poll` is
+/// not called again).
+pub fn run_with_poll<T, F, P>(py: Python<'_>, work: F, mut poll: P) -> PyResult<T>
+where
+    T: Send,
+    F: FnOnce(&AtomicBool) -> T + Send,
+    P: FnMut() -> PyResult<()>,
 {
     let cancel = AtomicBool::new(false);
     let cancel = &cancel;
@@ -63,7 +79,7 @@ where
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     if interrupted.is_none()
-                        && let Err(e) = py.check_signals()
+                        && let Err(e) = py.check_signals().and_then(|()| poll())
                     {
                         cancel.store(true, Ordering::Relaxed);
                         interrupted = Some(e);

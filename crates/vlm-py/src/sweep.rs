@@ -6,6 +6,7 @@
 
 use std::num::NonZeroUsize;
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -235,20 +236,36 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 /// clamped to the number of runs and to 4 per CPU (`std::thread::available_parallelism`),
 /// so `threads=10**6` runs on at most that many threads; the results do not depend on it.
 ///
+/// `progress`: a callable `progress(done, failed)` (runs finished, of which failed), called
+/// from the calling thread with the GIL while the runs go (at most every 20 ms, when the
+/// counts changed) and once at the end with the final counts. An exception it raises stops
+/// the sweep like Ctrl-C and is raised by `sweep` (the `vlm.sweep` wrapper builds its
+/// progress bar on it).
+///
 /// Raises `ScenarioError` for a path that does not exist, `ValueError` for sequences of
 /// unequal length, an empty `overrides`, `threads` < 1 or a bad `window_start_s`,
-/// `TypeError` for values that are not sequences of JSON-like values or a `threads` that is
-/// not an int.
+/// `TypeError` for values that are not sequences of JSON-like values, a `threads` that is
+/// not an int or a `progress` that is not callable.
 #[pyfunction]
-#[pyo3(signature = (scenario, overrides, *, threads = None, window_start_s = None))]
+#[pyo3(signature = (scenario, overrides, *, threads = None, window_start_s = None, progress = None))]
 pub fn sweep<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyScenario>,
     overrides: &Bound<'py, PyAny>,
     threads: Option<&Bound<'py, PyAny>>,
     window_start_s: Option<f64>,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let threads = threads_arg(threads)?;
+    let progress = progress.filter(|p| !p.is_none());
+    if let Some(p) = progress
+        && !p.is_callable()
+    {
+        return Err(PyTypeError::new_err(format!(
+            "progress: expected a callable progress(done, failed) or None, got {}",
+            json::type_name(p)
+        )));
+    }
     if let Some(t0) = window_start_s
         && !(t0.is_finite() && t0 >= 0.0)
     {
@@ -285,29 +302,53 @@ pub fn sweep<'py>(
         .build()
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start the sweep's threads: {e}")))?;
 
-    let results = interrupt::run(py, |cancel| {
+    // (runs done, of which failed): one lock per run (a run is milliseconds at least), so
+    // that the two counts are always read together.
+    let counts = Mutex::new((0_usize, 0_usize));
+    let mut reported = (0, 0);
+    let mut report = |final_call: bool| -> PyResult<()> {
+        let Some(p) = progress else { return Ok(()) };
+        let now = *counts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if final_call || now != reported {
+            reported = now;
+            p.call1(now)?;
+        }
+        Ok(())
+    };
+    let run_variant = |i: usize, cancel: &AtomicBool| {
+        let mut row = Vec::with_capacity(paths.len());
+        for (o, c) in paths.iter().zip(&columns) {
+            match &c[i] {
+                Ok(v) => row.push((o, v)),
+                Err(e) => return Err(e.clone()),
+            }
+        }
+        catch_unwind(AssertUnwindSafe(|| run_one(&base, &row, window_start_s, cancel))).unwrap_or_else(
+            |payload| {
+                Err(RunError::Simulation(format!(
+                    "vlm internal error (panic): {}",
+                    interrupt::panic_message(payload.as_ref())
+                )))
+            },
+        )
+    };
+    let work = |cancel: &AtomicBool| {
         pool.install(|| {
             (0..n_runs)
                 .into_par_iter()
                 .map(|i| {
-                    let mut row = Vec::with_capacity(paths.len());
-                    for (o, c) in paths.iter().zip(&columns) {
-                        match &c[i] {
-                            Ok(v) => row.push((o, v)),
-                            Err(e) => return Err(e.clone()),
-                        }
-                    }
-                    catch_unwind(AssertUnwindSafe(|| run_one(&base, &row, window_start_s, cancel)))
-                        .unwrap_or_else(|payload| {
-                            Err(RunError::Simulation(format!(
-                                "vlm internal error (panic): {}",
-                                interrupt::panic_message(payload.as_ref())
-                            )))
-                        })
+                    let result = run_variant(i, cancel);
+                    let mut c = counts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    c.0 += 1;
+                    c.1 += usize::from(result.is_err());
+                    drop(c);
+                    result
                 })
                 .collect::<Vec<_>>()
         })
-    })?;
+    };
+    let results = interrupt::run_with_poll(py, work, || report(false))?;
+    report(true)?;
 
     let out = PyDict::new(py);
     let summaries: Vec<Option<Value>> = results

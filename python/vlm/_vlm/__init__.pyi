@@ -4,7 +4,7 @@
 # Checked against the built module by `python -m mypy.stubtest` (make test).
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypedDict, final
 
 import numpy as np
@@ -117,13 +117,15 @@ def simulate(scenario: Scenario, *, log_rate_hz: float | None = 100.0) -> Run: .
 # threads: worker threads, an int >= 1 (ValueError below 1, TypeError for a bool or a
 # non-int) or None for one per CPU; clamped to the number of runs and to 4 per CPU
 # (the CPUs this process may use, std::thread::available_parallelism). Results do not
-# depend on it.
+# depend on it. progress: called as progress(done, failed) while the runs go and at the end
+# (vlm.sweep, python/vlm/_sweep.py, builds its progress bar and its chunks on this one).
 def sweep(
     scenario: Scenario,
     overrides: Mapping[str, Sequence[Any] | npt.NDArray[Any]],
     *,
     threads: int | None = None,
     window_start_s: float | None = None,
+    progress: Callable[[int, int], object] | None = None,
 ) -> dict[str, npt.NDArray[Any]]: ...
 
 class _HeaterPower(TypedDict):
