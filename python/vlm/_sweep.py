@@ -35,7 +35,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -108,7 +107,11 @@ class _Bar:
 
 def _reporter(progress: Progress, total: int) -> tuple[Callable[[int, int, int], object] | None, _Bar | None]:
     if progress is None:
-        if importlib.util.find_spec("tqdm") is None or not sys.stderr.isatty():
+        if not sys.stderr.isatty():
+            return None, None
+        try:
+            importlib.import_module("tqdm")
+        except ImportError:  # optional: no bar then
             return None, None
         bar = _Bar(total, auto=True)
         return bar, bar

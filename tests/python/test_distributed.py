@@ -12,6 +12,7 @@ caller is killed once it has said so.
 from __future__ import annotations
 
 import importlib
+import io
 import json
 import os
 import signal
@@ -330,6 +331,27 @@ def test_the_progress_bar(capsys: pytest.CaptureFixture[str], reference: dict[st
     # By default, off when stderr is not a terminal.
     assert_same(vlm.sweep(scenario(), variants(), chunk_size=CHUNK, store=tmp_path / "s"), reference)
     assert capsys.readouterr().err == ""
+
+
+def test_the_default_bar_is_on_for_a_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a terminal the default is a bar that shows itself after 1 s (tqdm's delay), so that
+    short sweeps print nothing; elsewhere no bar (and tqdm is not even imported)."""
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    report, bar = _sweep._reporter(None, 10)
+    assert bar is not None and report is bar
+    assert not bar.bar.disable and bar.bar.delay == 1.0
+    bar(10, 2, 10)
+    bar.bar.refresh()  # as tqdm does once the delay has passed
+    bar.close()
+    assert "10/10" in terminal.getvalue() and "failed=2" in terminal.getvalue()
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    assert _sweep._reporter(None, 10) == (None, None)
 
 
 def test_a_missing_optional_dependency_names_the_extra(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -115,13 +115,16 @@ fn window_values(start: Option<Totals>, end: Totals) -> [f64; 5] {
     [a.time_s, impulse / dt, isp, expelled / dt, (a.tank_kg - end.tank_kg) / dt]
 }
 
+/// One run's outcome: its summary, window means and warnings, or why it failed.
+type Outcome = Result<(RunSummary, [f64; 5], String), RunError>;
+
 /// One run: the summary and the window means.
 fn run_one(
     base: &Value,
     overrides: &[(&Override, &Value)],
     window_start_s: Option<f64>,
     cancel: &AtomicBool,
-) -> Result<(RunSummary, [f64; 5], String), RunError> {
+) -> Outcome {
     let interrupted =
         || RunError::Interrupted("the sweep was interrupted before this run finished".to_owned());
     if cancel.load(Ordering::Relaxed) {
@@ -302,8 +305,8 @@ pub fn sweep<'py>(
         .build()
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start the sweep's threads: {e}")))?;
 
-    // (runs done, of which failed): one lock per run (a run is milliseconds at least), so
-    // that the two counts are always read together.
+    // (runs done, of which failed), read together: one uncontended lock per run (tens of
+    // nanoseconds; a run that fails on its value takes microseconds, a simulation more).
     let counts = Mutex::new((0_usize, 0_usize));
     let mut reported = (0, 0);
     let mut report = |final_call: bool| -> PyResult<()> {
@@ -349,7 +352,11 @@ pub fn sweep<'py>(
     };
     let results = interrupt::run_with_poll(py, work, || report(false))?;
     report(true)?;
+    result_dict(py, &results, window_start_s.is_some())
+}
 
+/// The dict of arrays `sweep` returns (see there), from the runs' outcomes in input order.
+fn result_dict<'py>(py: Python<'py>, results: &[Outcome], window: bool) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let summaries: Vec<Option<Value>> = results
         .iter()
@@ -377,7 +384,7 @@ pub fn sweep<'py>(
             out.set_item(&field, PyArray1::from_vec(py, values))?;
         }
     }
-    if window_start_s.is_some() {
+    if window {
         for (k, name) in WINDOW_FIELDS.iter().enumerate() {
             let values: Vec<f64> =
                 results.iter().map(|r| r.as_ref().map_or(f64::NAN, |(_, w, _)| w[k])).collect();
