@@ -406,7 +406,9 @@ def sweep(
       cluster chunk by chunk. An exception raised by the callable stops the sweep.
     - ``client``: a ``dask.distributed.Client``: each chunk of ``chunk_size`` variants is one
       task, a local sweep on a worker (GIL released). A worker that dies has its chunks run
-      again elsewhere (Dask's rescheduling); Ctrl-C cancels what is left.
+      again elsewhere (Dask's rescheduling; a chunk that has killed more
+      workers than ``distributed.scheduler.allowed-failures``, 3 by default, raises
+      ``KilledWorker``); Ctrl-C cancels what is left.
     - ``store``: a directory for a Parquet dataset (pyarrow), one file per chunk written as
       each chunk completes, one row per variant (``run``, ``input.<path>``, the outputs). A
       sweep given a store that already holds some of its chunks (interrupted or killed)

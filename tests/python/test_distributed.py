@@ -18,6 +18,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -166,6 +167,10 @@ class Stop(Exception):
     pass
 
 
+def scheduler_tasks(dask_scheduler: Any) -> list[str]:
+    return [str(k) for k in dask_scheduler.tasks if str(k).startswith("vlm-sweep-")]
+
+
 def test_an_interrupted_cluster_sweep_resumes_and_skips_what_is_written(
     client: Client, reference: dict[str, npt.NDArray[Any]], tmp_path: Path
 ) -> None:
@@ -179,6 +184,12 @@ def test_an_interrupted_cluster_sweep_resumes_and_skips_what_is_written(
         vlm.sweep(scenario(), variants(), client=client, chunk_size=CHUNK, store=store, progress=stop_after_first_chunk)
     written = {p.name: p.stat().st_mtime_ns for p in store.glob("chunk-*.parquet")}
     assert len(written) == 1
+    # Nothing of the stopped sweep stays on the cluster: its futures are cancelled and
+    # released, and the scheduler forgets a task no client holds (waited for, not timed).
+    deadline = time.monotonic() + LIMIT_S
+    while client.run_on_scheduler(scheduler_tasks):
+        assert time.monotonic() < deadline, client.run_on_scheduler(scheduler_tasks)
+        time.sleep(0.01)
     seen: list[tuple[int, int, int]] = []
     r = vlm.sweep(scenario(), variants(), client=client, chunk_size=CHUNK, store=store, progress=lambda *c: seen.append(c))
     assert_same(r, reference)
