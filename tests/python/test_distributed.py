@@ -186,9 +186,10 @@ def test_an_interrupted_cluster_sweep_resumes_and_skips_what_is_written(
     assert len(written) == 1
     # Nothing of the stopped sweep stays on the cluster: its futures are cancelled and
     # released, and the scheduler forgets a task no client holds (waited for, not timed).
+    on_scheduler: Any = client.run_on_scheduler  # not annotated in distributed
     deadline = time.monotonic() + LIMIT_S
-    while client.run_on_scheduler(scheduler_tasks):
-        assert time.monotonic() < deadline, client.run_on_scheduler(scheduler_tasks)
+    while left := on_scheduler(scheduler_tasks):
+        assert time.monotonic() < deadline, left
         time.sleep(0.01)
     seen: list[tuple[int, int, int]] = []
     r = vlm.sweep(scenario(), variants(), client=client, chunk_size=CHUNK, store=store, progress=lambda *c: seen.append(c))
