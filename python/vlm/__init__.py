@@ -25,6 +25,9 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
 - :class:`ChannelModel`: one valve + thruster channel (``state_names``,
   ``initial_state()``, ``rhs(t, y, voltage_v, tank_pressure_pa)``) for SciPy and control
   design.
+- :func:`linearize`: A, B, C, D of a scenario's plant about an operating point
+  (:class:`LinearModel`, ``.to_control()`` / ``.to_scipy()``): one channel across the PWM
+  (the period map of :class:`PeriodMap`, discrete) or the attitude (continuous).
 - :mod:`vlm.saturation`: the Antoine equation (11) and its linearisation.
 - :mod:`vlm.sensitivity`: the paper's sensitivity analysis (Table II);
   ``python -m vlm.sensitivity``.
@@ -44,6 +47,7 @@ during a run or a sweep raises :class:`KeyboardInterrupt`.
 from vlm import saturation, sensitivity
 from vlm._vlm import (
     ChannelModel,
+    PeriodMap,
     Run,
     Scenario,
     ScenarioError,
@@ -55,15 +59,19 @@ from vlm._vlm import (
     simulate,
     sweep,
 )
+from vlm.linear import LinearModel, linearize
 
 __all__ = [
     "ChannelModel",
+    "LinearModel",
+    "PeriodMap",
     "Run",
     "Scenario",
     "ScenarioError",
     "SimulationError",
     "VlmError",
     "__version__",
+    "linearize",
     "nozzle",
     "required_heater_power",
     "saturation",

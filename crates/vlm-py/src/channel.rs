@@ -40,7 +40,7 @@ impl OdeSystem<AUGMENTED> for Held<'_> {
 }
 
 /// Reads a state vector: a float64 numpy array of shape (5,), or a sequence of 5 numbers.
-fn state_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<ChannelState> {
+pub(crate) fn state_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<ChannelState> {
     if let Ok(untyped) = obj.cast::<PyUntypedArray>() {
         let Ok(array) = untyped.cast::<PyArray1<f64>>() else {
             if untyped.cast::<numpy::PyArrayDyn<f64>>().is_ok() {
@@ -79,7 +79,7 @@ fn state_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<ChannelState> {
     Ok(ChannelState::from_column_slice(&values))
 }
 
-fn finite_arg(name: &str, v: f64, non_negative: bool) -> PyResult<f64> {
+pub(crate) fn finite_arg(name: &str, v: f64, non_negative: bool) -> PyResult<f64> {
     if !v.is_finite() || (non_negative && v < 0.0) {
         let what = if non_negative { "finite and >= 0" } else { "finite" };
         return Err(PyValueError::new_err(format!("{name} = {v}: must be {what}")));

@@ -9,7 +9,8 @@
 //! - `vlm._vlm`: `__version__`, the exception tree `VlmError(Exception)`,
 //!   `ScenarioError(VlmError)`, `SimulationError(VlmError)` ([`errors`]); `Scenario` and its
 //!   dotted-path overrides ([`scenario`]); `simulate` and `Run` ([`run`], with the signal
-//!   naming of [`flatten`]); `sweep` ([`sweep`], on rayon); `ChannelModel` ([`channel`]).
+//!   naming of [`flatten`]); `sweep` ([`sweep`], on rayon); `ChannelModel` ([`channel`]);
+//!   `PeriodMap` and `attitude_matrices` ([`period_map`], for `vlm.linearize`).
 //!   Long runs go through [`interrupt`], which keeps Ctrl-C working with the GIL released.
 //! - `vlm._vlm.saturation`: the Antoine equation (11) and its linearisation (12)-(14),
 //!   (20)-(22), vectorised over numpy float64 arrays ([`saturation`]).
@@ -20,6 +21,7 @@ mod errors;
 mod flatten;
 mod interrupt;
 mod json;
+mod period_map;
 mod run;
 mod saturation;
 mod scenario;
@@ -41,10 +43,12 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scenario::PyScenario>()?;
     m.add_class::<run::PyRun>()?;
     m.add_class::<channel::PyChannelModel>()?;
+    m.add_class::<period_map::PyPeriodMap>()?;
     m.add_function(wrap_pyfunction!(run::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(energy::required_heater_power, m)?)?;
     m.add_function(wrap_pyfunction!(energy::nozzle, m)?)?;
+    m.add_function(wrap_pyfunction!(period_map::attitude_matrices, m)?)?;
 
     // The full dotted name makes `__name__` right, and `add_submodule` binds it as
     // `saturation`. A submodule of an extension module is no package: registering it in

@@ -21,10 +21,12 @@ __all__ = [
     "Scenario",
     "Run",
     "ChannelModel",
+    "PeriodMap",
     "simulate",
     "sweep",
     "required_heater_power",
     "nozzle",
+    "attitude_matrices",
     "saturation",
 ]
 
@@ -149,3 +151,53 @@ class _NozzleOutput(TypedDict):
     chamber_temperature_k: float
 
 def nozzle(scenario: Scenario, chamber_pressure_pa: float, thruster: int = 0) -> _NozzleOutput: ...
+
+class _PeriodOutcome(TypedDict):
+    state: _FloatArray
+    mean_thrust_n: float
+    mean_valve_mass_flow_kg_s: float
+    mean_nozzle_mass_flow_kg_s: float
+    mean_chamber_pressure_pa: float
+    mean_chip_temperature_k: float
+    mean_heater_power_w: float
+    events: int
+
+class _Sampled(TypedDict):
+    thrust_n: float
+    chamber_pressure_pa: float
+
+@final
+class PeriodMap:
+    def __new__(
+        cls,
+        scenario: Scenario,
+        thruster: int = 0,
+        *,
+        rtol: float | None = None,
+        atol_scale: float | None = None,
+    ) -> PeriodMap: ...
+    @property
+    def state_names(self) -> list[str]: ...
+    @property
+    def period_s(self) -> float: ...
+    @property
+    def tank_pressure_pa(self) -> float: ...
+    @property
+    def supply_voltage_v(self) -> float: ...
+    def initial_state(self) -> _FloatArray: ...
+    def sampled(
+        self, x: _FloatArray | Sequence[float], tank_pressure_pa: float | None = None
+    ) -> _Sampled: ...
+    def advance(
+        self,
+        x: _FloatArray | Sequence[float],
+        duty: float,
+        heater_power_w: float | None = None,
+        tank_pressure_pa: float | None = None,
+    ) -> _PeriodOutcome: ...
+
+class _AttitudeMatrices(TypedDict):
+    inertia_kg_m2: list[list[float]]
+    torque_matrix_m: list[list[float]]
+
+def attitude_matrices(scenario: Scenario) -> _AttitudeMatrices: ...

@@ -5,6 +5,7 @@
 //! - [`channel`]: one valve + thruster channel on its own (for outside tools).
 //! - [`simulation`]: the event-driven run loop (PWM edges and controller samples are
 //!   interval ends, never inside a step) and the recorder interface.
+//! - [`period_map`]: one channel over one PWM period, for linearisation.
 //! - `stepping`: one channel's integrator behind one interface, and event location.
 //! - [`summary`]: the run summary and the loop-response metrics.
 
@@ -12,6 +13,7 @@ mod body;
 pub mod channel;
 mod coupled;
 pub mod model;
+pub mod period_map;
 pub mod simulation;
 mod stepping;
 pub mod summary;
