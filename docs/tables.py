@@ -853,6 +853,150 @@ def energy_balance(v: Values) -> None:
     v["energy_isp_change"] = f"{(run.summary['mean_specific_impulse_s'] / paper['mean_specific_impulse_s'] - 1) * 100:+.2f} %"
 
 
+LIN_DUTY = 0.5
+LIN_STEP_AT_S = 0.5
+
+
+def _lin_duty_run(sc: vlm.Scenario, steps: list[tuple[float, float]], duration_s: float = 1.0) -> vlm.Run:
+    cmds: list[dict[str, Any]] = [{"kind": "duty", "at_s": 0.0, "duty": [LIN_DUTY, 0.0, 0.0, 0.0]}]
+    cmds += [{"kind": "duty", "at_s": a, "duty": [d, 0.0, 0.0, 0.0]} for a, d in steps]
+    return vlm.simulate(sc.with_overrides({"duration_s": duration_s, "commands": cmds}), log_rate_hz=200.0)
+
+
+def linearisation(v: Values) -> None:
+    """Section 11: vlm.linearize's channel model against eq. (23), (15), (20) and duty steps
+    of the simulator; the attitude plant against the simulator; the PI design example."""
+    import importlib
+    import importlib.util
+
+    sc = vlm.Scenario.paper()
+    m = vlm.linearize(sc, duty=LIN_DUTY)
+    iy = {n: i for i, n in enumerate(m.output_names)}
+    v["lin_thrust"] = f"{m.y0[iy['mean_thrust_n']] * 1e3:.3f} mN"
+    v["lin_pressure"] = f"{m.y0[iy['mean_chamber_pressure_pa']] / 1e5:.2f} bar"
+    eig = sorted(np.linalg.eigvals(m.A), key=lambda z: -abs(z))
+    v["lin_eigenvalues"] = ", ".join(
+        (
+            f"{z.real:.3f} ± {abs(z.imag):.3f}i"
+            if z.imag > 0
+            else (f"{z.real:.6f}" if z.real > 0.999 else f"{z.real:.3g}")
+        )
+        for z in eig
+        if z.imag >= 0
+    )
+    v["lin_halving"] = sci(m.step_halving_change, 1)
+    v["lin_residual"] = power_of_ten_above(max(m.fixed_point_residual, 1e-16))
+    again = vlm.linearize(sc, duty=LIN_DUTY, relative_step=4e-3)
+    big = np.abs(np.hstack([m.A, m.B])).max(axis=1, keepdims=True)
+    v["lin_step4"] = sci(float(np.max(np.abs(np.hstack([again.A - m.A, again.B - m.B])) / big)), 1)
+    # Eq. (23) on a zero-order hold.
+    k, tau, t = 28.5, 119.5, m.dt or 0.0
+    err23 = max(
+        abs(m.A[4, 4] / np.exp(-t / tau) - 1),
+        abs(m.B[4, 1] / (k * tau * (1 - np.exp(-t / tau))) - 1),
+    )
+    g = m.dc_gain()
+    v["lin_dc_temperature"] = f"{g[iy['chip_temperature_k'], 1]:.1f} K/W"
+    v["lin_eq23_error"] = sci(err23, 1)
+    lin = linearize(P_S_PA)
+    gamma = np.sqrt(1.33 / 461.5 * (2 / 2.33) ** (2.33 / 0.33))
+    ratio = g[iy["mean_nozzle_mass_flow_kg_s"], 0] / g[iy["mean_chamber_pressure_pa"], 0] / (2e-9 * gamma)
+    v["lin_alpha1"] = f"{ratio:.5f}"
+    v["lin_alpha1_error"] = sci(abs(ratio / lin["alpha1"] - 1), 1)
+    alpha2 = 461.5 / (4e-9 * m.C[iy["chamber_pressure_pa"], 3])
+    v["lin_alpha2"] = f"{alpha2:.6f}"
+    v["lin_alpha2_error"] = sci(abs(alpha2 / lin["alpha2"] - 1), 1)
+    # Duty steps against the simulator: +dd and -dd, each minus the run without a step.
+    base = _lin_duty_run(sc, [])
+    k0 = int(round(LIN_STEP_AT_S / t))
+    rows = []
+    for dd in (0.005, 0.01, 0.02, 0.04):
+        up = _lin_duty_run(sc, [(LIN_STEP_AT_S, LIN_DUTY + dd)])
+        dn = _lin_duty_run(sc, [(LIN_STEP_AT_S, LIN_DUTY - dd)])
+        a = up.signals["thruster0.thrust_n"][k0:] - base.signals["thruster0.thrust_n"][k0:]
+        b = dn.signals["thruster0.thrust_n"][k0:] - base.signals["thruster0.thrust_n"][k0:]
+        ln = m.step("duty", dd, len(a))[:, iy["thrust_n"]]
+        sc_ = float(np.abs(a).max())
+        rows.append(
+            [
+                f"{dd:g}",
+                f"{sc_ * 1e6:.2f}",
+                percent(float(np.abs(a - ln).max()) / sc_, 2),
+                percent(float(np.abs(-b - ln).max()) / sc_, 2),
+                percent(float(np.abs(0.5 * (a - b) - ln).max()) / sc_, 3),
+                percent(float(np.abs(0.5 * (a + b)).max()) / sc_, 2),
+            ]
+        )
+    v["lin_steps"] = table(
+        [
+            "duty step",
+            "largest thrust change (µN)",
+            "error, step up",
+            "error, step down",
+            "error against the odd part",
+            "even part (second order)",
+        ],
+        rows,
+    )
+    # The period-mean thrust (the impulse differenced) after +0.005, and the steady state
+    # before the step with the tank pressure's fall through the model's own DC gain.
+    up = _lin_duty_run(sc, [(LIN_STEP_AT_S, LIN_DUTY + 0.005)])
+    fm = np.diff(up.signals["total_impulse_n_s"] - base.signals["total_impulse_n_s"])[k0:] / t
+    lm = m.step("duty", 0.005, len(fm))[:, iy["mean_thrust_n"]]
+    v["lin_mean_error"] = percent(float(np.abs(fm - lm).max() / np.abs(fm).max()), 2)
+    j = iy["mean_thrust_n"]
+    mean0 = float(np.diff(base.signals["total_impulse_n_s"])[k0 - 1] / t)
+    dp_t = float(base.signals["tank.pressure_pa"][k0 - 1] - m.u0[2])
+    v["lin_tank_drop"] = f"{-dp_t:.0f} Pa"
+    v["lin_steady_error"] = sci(abs(mean0 / (m.y0[j] + g[j, 2] * dp_t) - 1), 1)
+    v["lin_steady_shift"] = sci(abs(mean0 / m.y0[j] - 1), 1)
+    # The attitude plant against the simulator: thruster 0 fired open loop for 1 s.
+    att = vlm.linearize(sc, plant="attitude")
+    signal: Any = importlib.import_module("scipy.signal")
+    ad, bd, *_ = signal.cont2discrete((att.A, att.B, att.C, att.D), t, method="zoh")
+    f = np.diff(base.signals["total_impulse_n_s"]) / t
+    x = np.zeros(6)
+    xs = [x]
+    for fk in f:
+        x = ad @ x + bd[:, 0] * fk
+        xs.append(x)
+    pred = np.array(xs)
+    w = np.stack([base.signals[f"attitude.rate_rad_s.{a}"] for a in "xyz"], axis=1)
+    v["lin_att_rate"] = sci(float(np.abs(w[:, 1:] - pred[:, 4:]).max() / np.abs(w).max()), 1)
+    v["lin_att_roll"] = f"{np.abs(w[:, 0]).max() / np.abs(w).max() * 100:.2f} %"
+    # The PI design example.
+    spec = importlib.util.spec_from_file_location("design_valve_pi", ROOT / "examples" / "design_valve_pi.py")
+    assert spec is not None and spec.loader is not None
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        out = example.main([])
+    v["pi_gains"] = f"K_p = {out['kp_v_n']:.0f} V/N, K_i = {out['ki_v_n_s']:.0f} V/(N s)"
+    v["pi_margins"] = (
+        f"{out['phase_margin_deg']:.1f}° phase margin, {out['gain_margin_db']:.1f} dB gain margin, "
+        f"crossover {out['crossover_rad_s']:.0f} rad/s"
+    )
+    v["pi_duty0"] = f"{out['duty0']:.4f}"
+    v["pi_rise"] = (
+        f"{out['rise_time_predicted_s'] * 1e3:.0f} ms predicted and {out['rise_time_simulated_s'] * 1e3:.0f} ms in vlm"
+    )
+    v["pi_overshoot"] = (
+        f"{out['overshoot_predicted'] * 100:.1f} % predicted and {out['overshoot_simulated'] * 100:.1f} % in vlm"
+    )
+    v["pi_deviation"] = percent(out["max_deviation"], 2)
+    v["pi_paper_margins"] = (
+        f"{out['paper_phase_margin_deg']:.0f}° phase margin, crossover {out['paper_crossover_rad_s']:.1f} rad/s"
+    )
+    v.claim(
+        out["rise_time_simulated_s"] < VALVE_RISE_LIMIT_S and out["overshoot_simulated"] < VALVE_OVERSHOOT_LIMIT,
+        "validation.md §11",
+        "the designed PI meets the paper's valve-loop requirements in vlm",
+    )
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -862,6 +1006,7 @@ def compute(runs: Runs) -> Values:
     coupled_reference(v, runs)
     measured_data(v)
     energy_balance(v)
+    linearisation(v)
     return v
 
 

@@ -1,6 +1,6 @@
 """Linear models of a scenario for control design: ``vlm.linearize``.
 
-Two plants (docs/model.md §11):
+Two plants (docs/model.md §10b):
 
 - ``plant="channel"``: one valve + thruster channel across the PWM. The channel state at a
   PWM period start, ``x_k = [x, i, m_l, m_v, T_n]``, is carried to the next period start
@@ -207,7 +207,7 @@ def linearize(
     ``tank_pressure_pa`` (default: the scenario's initial). The period map is integrated at
     ``rtol`` (absolute tolerances the simulator's times ``atol_scale``) and differentiated
     by central differences with steps ``relative_step`` times each value's magnitude
-    (docs/model.md §11 says why 1e-3). Returns a discrete model, ``dt = 1 / f_PWM``.
+    (docs/model.md §10b says why 1e-3). Returns a discrete model, ``dt = 1 / f_PWM``.
 
     Attitude plant: the rigid body about a rest attitude, continuous (``dt = None``);
     inputs the thrusts of the layout's thrusters.
@@ -262,11 +262,16 @@ def linearize(
     )
 
 
-def _drive_mode(scenario: Scenario, thruster: int) -> str:
+def _drive_field(scenario: Scenario, thruster: int, key: str) -> Any:
+    """A field of thruster ``thruster``'s heater drive (its override, else the shared one)."""
     own = scenario.get(f"thrusters[{thruster}].heater_drive")
-    if isinstance(own, dict) and "mode" in own:
-        return str(own["mode"])
-    return str(scenario.get("heater_drive.mode"))
+    if isinstance(own, dict) and key in own:
+        return own[key]
+    return scenario.get(f"heater_drive.{key}")
+
+
+def _drive_mode(scenario: Scenario, thruster: int) -> str:
+    return str(_drive_field(scenario, thruster, "mode"))
 
 
 def _outputs(pm: PeriodMap, x: _F, u: _F) -> tuple[_F, _F]:
@@ -318,11 +323,14 @@ def _newton(pm: PeriodMap, x: _F, u: _F, relative_step: float) -> tuple[_F, floa
         if res < 1e-11:
             return x, res
         jac, _ = _jacobian(pm, x, u, relative_step)
-        a = jac[:5, :5]
-        dx = np.linalg.lstsq(a - np.eye(5), -r, rcond=1e-12)[0]
+        # In units of each state's scale: the raw matrix spans 1e-7 to 1e7 (kelvin per
+        # kilogram of vapour), which would hide the chip's slow direction (A - I = -4e-5).
+        a = (jac[:5, :5] - np.eye(5)) * scale / scale[:, None]
+        dx = scale * np.linalg.lstsq(a, -r / scale, rcond=1e-12)[0]
+        # Plunger position, current and the chamber's masses are not negative: a fixed point
+        # on that bound (a dry chamber) stays on it.
         x = x + dx
-        x[0] = max(x[0], 0.0)
-        x[1] = max(x[1], 0.0)
+        x[:4] = np.maximum(x[:4], 0.0)
         scale = np.maximum(np.abs(x), _STATE_FLOOR)
     fx, _ = _outputs(pm, x, u)
     res = float(np.max(np.abs(fx - x) / scale))
@@ -355,10 +363,11 @@ def _fixed_point_with_heater(
         x, _ = _settle(pm, x, duty, float(heater_power_w), p_t, 60)
         return x, float(heater_power_w)
     if drive == "pi":
-        # The PI holds its set point: the power that keeps the chip there, by Newton on T.
-        t_set = float(scenario.get("heater_drive.temperature_k"))
+        # The PI holds its set point: the power that keeps the chip there, by Newton on T
+        # (from 0.1 W, the order of the holding power of (23) at 400 K, 31 mW).
+        t_set = float(_drive_field(scenario, thruster, "temperature_k"))
         x[4] = t_set
-        power = float(pm.advance(x, duty, None if drive != "pi" else 0.1, p_t)["mean_heater_power_w"])
+        power = 0.1
         x, _ = _settle(pm, x, duty, power, p_t, 60)
         for _ in range(6):
             x[4] = t_set

@@ -10,6 +10,8 @@ takes about a second.
 from __future__ import annotations
 
 import importlib
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -156,8 +158,8 @@ def test_mean_thrust_against_the_simulators_impulse(model: LinearModel, paper: S
     expected = model.y0[j] + model.dc_gain()[j, 2] * dp_t
     assert mean0 == pytest.approx(expected, rel=1e-5, abs=0)
     assert abs(mean0 / model.y0[j] - 1) > 1e-5  # (the tank's share is visible)
-    # Second order in dd as above (measured 0.7 %): 2x slack.
-    assert np.max(np.abs(f - lin)) < 0.014 * np.max(np.abs(f))
+    # Second order in dd as above (measured 0.15 %): limit ~3x.
+    assert np.max(np.abs(f - lin)) < 0.005 * np.max(np.abs(f))
 
 
 def test_attitude_plant_is_the_double_integrator(paper: Scenario) -> None:
@@ -257,3 +259,41 @@ def test_a_missing_python_control_says_what_to_install(model: LinearModel, monke
     monkeypatch.setattr(importlib, "import_module", fake)
     with pytest.raises(ImportError, match=r"vlm\[control\]"):
         model.to_control()
+
+
+def test_the_pi_design_example_flies_as_designed() -> None:
+    # examples/design_valve_pi.py: a PI designed with python-control on the linear model,
+    # flown in vlm. The design keeps its margins by construction; what is checked is that
+    # vlm's closed-loop step of 10 % of the thrust follows the design's prediction (measured
+    # 0.78 % of the step at most: the second-order term of the step, as in
+    # test_duty_step_against_the_simulator; limit ~2.5x) and meets the paper's valve-loop
+    # requirements (Section V: response under 0.1 s, overshoot under 20 %).
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("design_valve_pi", root / "examples" / "design_valve_pi.py")
+    assert spec is not None and spec.loader is not None
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    out = example.main([])
+    assert out["phase_margin_deg"] >= 60.0 and out["gain_margin_db"] >= 10.0
+    assert out["settled_error_before_step"] < 1e-3  # measured 2.5e-5: F0 held before the step
+    assert out["max_deviation"] < 0.02
+    assert out["rise_time_simulated_s"] < 0.1 and out["overshoot_simulated"] < 0.2
+    assert abs(out["rise_time_simulated_s"] - out["rise_time_predicted_s"]) <= 0.005  # one period
+
+
+def test_energy_balance_and_a_pi_heater_hold_their_set_point() -> None:
+    # Under the energy balance the chip sees the propellant's heat (A couples T to the
+    # chamber); a sampled PI heater holds its set point in steady state, so the operating
+    # point is the power that holds 400 K, and one period from it returns it.
+    root = Path(__file__).resolve().parents[2]
+    sc = Scenario.from_file(root / "scenarios" / "paper_energy.json").with_overrides(
+        {"heater_drive": {"mode": "pi", "temperature_k": 400.0, "kp_w_k": 1.0, "ki_w_k_s": 0.1, "supply_voltage_v": 13.0}}
+    )
+    m = linearize(sc, duty=0.5)
+    assert m.x0[4] == pytest.approx(400.0, rel=1e-12, abs=0)
+    assert m.fixed_point_residual < 1e-10 and m.step_halving_change < 1e-5
+    # The heater supplies the propellant's heat: far above (23)'s 31 mW holding power.
+    assert 1.0 < m.u0[1] < 2.0
+    assert abs(m.A[4, 3]) > 1e6  # kelvin per kilogram of vapour: the propellant's heat
+    nxt = PeriodMap(sc, rtol=1e-10, atol_scale=1e-3).advance(m.x0, 0.5, float(m.u0[1]))["state"]
+    assert abs(nxt[4] - 400.0) < 1e-8

@@ -150,7 +150,10 @@ impl PyPeriodMap {
 /// of eq. (9), m (3 x n: column `c` is thruster `c`'s `d x e`), of `scenario`:
 /// `{"inertia_kg_m2": [[...]], "torque_matrix_m": [[...]]}` (row-major lists).
 #[pyfunction]
-pub fn attitude_matrices<'py>(py: Python<'py>, scenario: &Bound<'py, PyScenario>) -> PyResult<Bound<'py, PyDict>> {
+pub fn attitude_matrices<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+) -> PyResult<Bound<'py, PyDict>> {
     let sim = Simulation::new(&scenario.get().inner).map_err(RunError::from)?;
     let model = sim.model();
     let j = model.body.inertia_kg_m2();

@@ -1,7 +1,7 @@
 //! The PWM period map of one valve + thruster channel, `x_{k+1} = Phi(x_k, d_k, P_k, p_t)`:
 //! the channel state at the start of one PWM period carried to the start of the next under
 //! duty `d_k`, heater power `P_k` and tank pressure `p_t`, with the period means of what the
-//! channel delivers. It is what `vlm.linearize` differentiates (docs/model.md §11).
+//! channel delivers. It is what `vlm.linearize` differentiates (docs/model.md §10b).
 //!
 //! One period is integrated exactly as the run loop integrates a channel in partitioned
 //! stepping ([`super::simulation`]): the coil on over `[0, d T]` and off over `[d T, T]`
@@ -63,7 +63,7 @@ pub struct PeriodOutcome {
 }
 
 /// The period map of one channel of a scenario.
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub struct PeriodMap {
     channel: Channel,
     /// The scenario's heater drive of this channel (used when no power is given).
@@ -200,7 +200,9 @@ impl PeriodMap {
         }
         let mut channel = self.channel.clone();
         match heater_power_w {
-            Some(p) if p.is_finite() && p >= 0.0 => channel.heater = HeaterDrive::ConstantPower { power_w: p },
+            Some(p) if p.is_finite() && p >= 0.0 => {
+                channel.heater = HeaterDrive::ConstantPower { power_w: p }
+            }
             Some(p) => return Err(bad("heater_power_w", p, "must be finite and >= 0")),
             None if matches!(self.drive, HeaterDrive::Pi { .. }) => {
                 return Err(bad(
@@ -223,18 +225,28 @@ impl PeriodMap {
         let mut events = 0;
         let name = |e: &IntegrationError| {
             SimulationError::from_period_map(e, |i| {
-                super::CHANNEL_STATE_NAMES.get(i).map_or_else(|| format!("quadrature[{i}]"), |s| (*s).to_owned())
+                super::CHANNEL_STATE_NAMES
+                    .get(i)
+                    .map_or_else(|| format!("quadrature[{i}]"), |s| (*s).to_owned())
             })
         };
         if duty > 0.0 {
             let end = t_fall.min(self.period_s);
-            events += integrate_segment(&channel, &mut stepper, 0.0, end, self.supply_v, tank_pressure_pa, &mut y)
-                .map_err(|e| name(&e))?;
+            events +=
+                integrate_segment(&channel, &mut stepper, 0.0, end, self.supply_v, tank_pressure_pa, &mut y)
+                    .map_err(|e| name(&e))?;
         }
         if t_fall < self.period_s {
-            events +=
-                integrate_segment(&channel, &mut stepper, t_fall, self.period_s, 0.0, tank_pressure_pa, &mut y)
-                    .map_err(|e| name(&e))?;
+            events += integrate_segment(
+                &channel,
+                &mut stepper,
+                t_fall,
+                self.period_s,
+                0.0,
+                tank_pressure_pa,
+                &mut y,
+            )
+            .map_err(|e| name(&e))?;
         }
         let t = self.period_s;
         Ok(PeriodOutcome {
@@ -327,7 +339,8 @@ fn integrate_segment(
     for _ in 0..1000 {
         let cref = CurrentReference::new(&channel.valve, t, y, voltage_v);
         let sys = held(Some(mode), cref);
-        let events = |t_e: f64, ze: &MapVector| channel.events(&cref.to_physical(t_e, ze), voltage_v, mode, p_t);
+        let events =
+            |t_e: f64, ze: &MapVector| channel.events(&cref.to_physical(t_e, ze), voltage_v, mode, p_t);
         let mut z = cref.to_deviation(t, y);
         let hit = stepper.advance_until(&sys, t, tb, &mut z, &events)?;
         let Some(te) = hit else {
