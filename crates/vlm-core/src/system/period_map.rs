@@ -13,7 +13,8 @@
 //! 1e-5 relative per period), the heater power is an input held constant (or the scenario's
 //! own heater law), every call starts its integrator afresh (no step-size memory: the map is
 //! a deterministic function of its arguments, which finite differences need), and the
-//! tolerances are the caller's.
+//! tolerances are the caller's. A call allocates (its integrator, a copy of the channel):
+//! it is a tool for linearisation, outside the run loop.
 
 use nalgebra::SVector;
 
