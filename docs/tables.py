@@ -885,6 +885,15 @@ def linearisation(v: Values) -> None:
         if z.imag >= 0
     )
     v["lin_halving"] = sci(m.step_halving_change, 1)
+    entries = np.array(m.extra["step_halving"])
+    # The largest is the current's (row 1) dependence on the duty (column 5); the rest.
+    v.claim(
+        bool(entries[1, 5] == entries.max()),
+        "validation.md §11, model.md §10b",
+        "the largest step-halving change is the coil current's dependence on the duty",
+    )
+    entries[1, 5] = 0.0
+    v["lin_halving_rest"] = sci(float(entries.max()), 1)
     v["lin_residual"] = power_of_ten_above(max(m.fixed_point_residual, 1e-16))
     again = vlm.linearize(sc, duty=LIN_DUTY, relative_step=4e-3)
     big = np.abs(np.hstack([m.A, m.B])).max(axis=1, keepdims=True)

@@ -88,7 +88,8 @@ class LinearModel:
     #: How the model was obtained, and its step sizes.
     method: str
     #: Finite-difference check: the largest change of an entry of [A B; C D] when every
-    #: step is halved, relative to the largest entry of its row (NaN: analytic model).
+    #: step is halved, relative to the largest entry of its row, each column in units of its
+    #: variable's scale (NaN: analytic model).
     step_halving_change: float = float("nan")
     #: Newton residual of the fixed point, per state, relative to the state's scale.
     fixed_point_residual: float = float("nan")
@@ -236,9 +237,13 @@ def linearize(
     x, residual = _newton(pm, x, u0, relative_step)
     jac, y0 = _jacobian(pm, x, u0, relative_step)
     jac_half, _ = _jacobian(pm, x, u0, relative_step / 2)
-    row_scale = np.maximum(np.abs(jac).max(axis=1, keepdims=True), np.finfo(float).tiny)
-    halving = float(np.max(np.abs(jac - jac_half) / row_scale))
-    n, m = 5, 3
+    # Each column in units of its variable's scale (the step's `max(|z|, floor)`), so that
+    # no input's unit hides a change of the others in a row.
+    col = _steps(x, u0, 1.0)
+    row_scale = np.maximum(np.abs(jac * col).max(axis=1, keepdims=True), np.finfo(float).tiny)
+    halving_entries = np.abs((jac - jac_half) * col) / row_scale
+    halving = float(np.max(halving_entries))
+    n = 5
     return LinearModel(
         A=jac[:n, :n],
         B=jac[:n, n:],
@@ -258,7 +263,8 @@ def linearize(
         ),
         step_halving_change=halving,
         fixed_point_residual=residual,
-        extra={"thruster": thruster, "heater_drive": drive, "inputs": m},
+        # Per entry of [A B; C D], the change that `step_halving_change` is the largest of.
+        extra={"thruster": thruster, "heater_drive": drive, "step_halving": halving_entries},
     )
 
 

@@ -64,13 +64,16 @@ def test_names_shapes_and_operating_point(model: LinearModel) -> None:
 
 
 def test_finite_differences_converge(model: LinearModel) -> None:
-    # Halving every step changes no entry by more than 1e-5 of its row's largest (measured
-    # 2.4e-7: the O(h^2) truncation at 1e-3 relative steps is ~1e-6 of the curvature scale
-    # and the integrator's noise ~rtol/h = 1e-7).
-    assert model.step_halving_change < 1e-5
+    # Halving every step: the largest change (each column in units of its variable's scale,
+    # relative to its row's largest) is the coil current's dependence on the duty, through
+    # its decay exp(-(1 - d) T R / L) in the off-time: central differences truncate it by
+    # h^2 a^2 / 6 with a = T R / L = 17 (L / R = 0.3 ms) and h = 5e-4, 1.2e-5, of which
+    # halving removes 3/4: 8.7e-6 predicted, 8.3e-6 measured. Limit 1.5e-5.
+    assert model.step_halving_change < 1.5e-5
     again = linearize(Scenario.paper(), duty=D0, relative_step=4e-3)
     big = np.abs(np.hstack([model.A, model.B])).max(axis=1, keepdims=True)
-    # A step four times larger: the O(h^2) truncation 16x, still below 1e-4 (measured 4e-6).
+    # A step four times larger: the O(h^2) truncation 16x; below 1e-4 of each row's
+    # largest entry (measured 8e-8; the current's row is dominated by its own entry).
     assert np.max(np.abs(np.hstack([again.A - model.A, again.B - model.B])) / big) < 1e-4
 
 
