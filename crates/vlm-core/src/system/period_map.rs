@@ -369,10 +369,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_map_matches_the_run_loop_over_one_period() {
-        // One thruster at an open-loop duty: the run's channel state after the first
-        // period against the map's from the same start (the run's tank pressure changes by
-        // ~1e-5 relative over a period, the map's is held: a difference of that order).
+    fn the_map_is_the_run_loop_over_one_period() {
+        // One thruster at an open-loop duty from the dry start: the run's channel state
+        // after the first period against the map's, bit for bit (the same integration; in
+        // the first period the run's tank pressure is constant too, its previous draw being
+        // zero).
         let mut sc = Scenario::paper();
         sc.duration_s = 0.005;
         sc.commands = vec![crate::scenario::Command::Duty { at_s: 0.0, duty: vec![0.4, 0.0, 0.0, 0.0] }];
@@ -384,10 +385,17 @@ mod tests {
         let out = map.advance(&x0, 0.4, None, p_t).unwrap();
         let y = sim.state();
         for k in 0..CHANNEL_STATES {
-            let run = y[model::channel_index(0, k)];
-            let scale = run.abs().max(1e-30);
-            assert!((out.state[k] - run).abs() <= 1e-4 * scale, "{k}: {} vs {run}", out.state[k]);
+            assert_eq!(
+                out.state[k],
+                y[model::channel_index(0, k)],
+                "{}",
+                super::super::CHANNEL_STATE_NAMES[k]
+            );
         }
+        let lay = sim.model().layout();
+        // The impulse quadrature too (divided by T and multiplied back: an ulp).
+        let impulse = y[lay.impulse(0)];
+        assert!((out.mean_thrust_n * map.period_s() - impulse).abs() <= 4.0 * f64::EPSILON * impulse);
         assert!(out.mean_thrust_n > 0.0 && out.events > 0);
     }
 
