@@ -15,7 +15,7 @@ CARGO ?= cargo
 PYTHON ?= python3
 VENV ?= .venv
 # Loose pins; mirror pyproject.toml ([build-system] and the `test` extra).
-VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7"
+VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7" "bsk>=2.12.1,<3"
 
 VENV_PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.stamp

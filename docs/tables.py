@@ -853,6 +853,105 @@ def energy_balance(v: Values) -> None:
     v["energy_isp_change"] = f"{(run.summary['mean_specific_impulse_s'] / paper['mean_specific_impulse_s'] - 1) * 100:+.2f} %"
 
 
+# The Basilisk comparison's pulse train (validation.md §11) and the effector's steps.
+BASILISK_ON_TIMES_S = [5e-3, 1e-2, 2e-2, 5e-2, 1e-1]
+BASILISK_STEPS_S = [1e-3, 5e-3]
+# Short pulses against a 5 ms step: the quantisation of on-times.
+BASILISK_SHORT_S = [5e-4, 1e-3, 2.4e-3]
+
+
+def datasheet(v: Values) -> None:
+    """Section 11: the paper thruster's datasheet and its Basilisk export."""
+    from vlm import basilisk
+
+    # The full on-time grid (the export's off-ramp is calibrated on it), duty 1 only.
+    sheet = vlm.characterize(duties=[1.0])
+    s = sheet.summary
+
+    def impulse_at(k: int, t_on: float) -> float:
+        j = int(np.argmin(np.abs(sheet.on_time_s - t_on)))
+        assert abs(sheet.on_time_s[j] / t_on - 1) < 1e-12
+        return float(sheet.pulses["impulse_n_s"][k, j])
+
+    rows = []
+    for k, p in enumerate(sheet.tank_pressure_pa):
+        rows.append(
+            [
+                f"{p / 1e5:.2f}",
+                f"{s['steady_thrust_n'][k] * 1e3:.3f}",
+                f"{s['steady_specific_impulse_s'][k]:.1f}",
+                f"{s['steady_chamber_pressure_pa'][k] / 1e5:.2f}",
+                f"{s['minimum_on_time_s'][k] * 1e3:.3f}",
+                sci(s["minimum_impulse_bit_n_s"][k], 1),
+                f"{s['opening_delay_s'][k] * 1e3:.3f}",
+                f"{s['thrust_delay_s'][k] * 1e3:.1f}",
+                f"{s['rise_time_s'][k] * 1e3:.1f}",
+                f"{s['closing_delay_s'][k] * 1e3:.1f}",
+                f"{s['fall_time_s'][k] * 1e3:.0f}",
+                sci(impulse_at(k, 1e-3), 2),
+                sci(impulse_at(k, 1e-2), 2),
+                sci(impulse_at(k, 1e-1), 2),
+            ]
+        )
+    v["datasheet_summary"] = table(
+        [
+            "p_tank (bar)",
+            "F_ss (mN)",
+            "Isp (s)",
+            "p1 (bar)",
+            "t_on,min (ms)",
+            "MIB (N s)",
+            "opening (ms)",
+            "to 10 % (ms)",
+            "rise (ms)",
+            "closing (ms)",
+            "fall (ms)",
+            "I(1 ms) (N s)",
+            "I(10 ms) (N s)",
+            "I(100 ms) (N s)",
+        ],
+        rows,
+    )
+    doc = basilisk.export(sheet)
+    p_t = float(sheet.tank_pressure_pa[0])
+    n = len(BASILISK_ON_TIMES_S)
+    # vlm's impulse bits at on-times between the tabulated ones (except 10 and 100 ms).
+    pulses = vlm.characterize(tank_pressures_pa=[p_t], on_times_s=[*BASILISK_ON_TIMES_S, *BASILISK_SHORT_S], duties=[1.0])
+    ref = pulses.pulses["impulse_n_s"][0, :n]
+    by_step = {dt: basilisk.pulse_impulses(doc, BASILISK_ON_TIMES_S, dt, p_t) for dt in BASILISK_STEPS_S}
+    rows = []
+    for j, t_on in enumerate(BASILISK_ON_TIMES_S):
+        row = [f"{t_on * 1e3:g}", sci(ref[j], 3)]
+        for dt in BASILISK_STEPS_S:
+            row.append(f"{(by_step[dt][j] / ref[j] - 1) * 100:+.2f} %")
+        rows.append(row)
+    v["basilisk_agreement"] = table(
+        ["on-time (ms)", "vlm impulse (N s)", *[f"Basilisk, {dt * 1e3:g} ms step" for dt in BASILISK_STEPS_S]], rows
+    )
+    # The step's own tail-off as the off-ramp, for the comparison in the text.
+    step_doc = {**doc, "pressures": [{**e, "off_ramp": e["step_off_ramp"]} for e in doc["pressures"]]}
+    with_step = basilisk.pulse_impulses(step_doc, BASILISK_ON_TIMES_S, 1e-3, p_t) / ref - 1
+    j5, j20 = BASILISK_ON_TIMES_S.index(5e-3), BASILISK_ON_TIMES_S.index(2e-2)
+    v["basilisk_step_ramp"] = (
+        f"{abs(with_step[j5]) * 100:.0f} % {'less' if with_step[j5] < 0 else 'more'} impulse than vlm at 5 ms and "
+        f"{abs(with_step[j20]) * 100:.0f} % {'less' if with_step[j20] < 0 else 'more'} at 20 ms"
+    )
+    # The local exponent of I(t_on) at 5 ms, from the tabulated neighbours.
+    t_grid = sheet.on_time_s
+    i_grid = sheet.pulses["impulse_n_s"][0]
+    j = int(np.searchsorted(t_grid, 5e-3))
+    v["impulse_exponent_5ms"] = f"{math.log(i_grid[j] / i_grid[j - 1]) / math.log(t_grid[j] / t_grid[j - 1]):.1f}"
+    short_ref = pulses.pulses["impulse_n_s"][0, n:]
+    short = basilisk.pulse_impulses(doc, BASILISK_SHORT_S, 5e-3, p_t)
+    fine = basilisk.pulse_impulses(doc, BASILISK_SHORT_S, 5e-5, p_t)
+    rows = [
+        [f"{t * 1e3:g}", sci(r, 2), sci(b, 2), sci(f, 2)] for t, r, b, f in zip(BASILISK_SHORT_S, short_ref, short, fine)
+    ]
+    v["basilisk_quantisation"] = table(
+        ["on-time (ms)", "vlm impulse (N s)", "Basilisk, 5 ms step (N s)", "Basilisk, 0.05 ms step (N s)"], rows
+    )
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -862,6 +961,7 @@ def compute(runs: Runs) -> Values:
     coupled_reference(v, runs)
     measured_data(v)
     energy_balance(v)
+    datasheet(v)
     return v
 
 

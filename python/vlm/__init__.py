@@ -25,6 +25,9 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
 - :class:`ChannelModel`: one valve + thruster channel (``state_names``,
   ``initial_state()``, ``rhs(t, y, voltage_v, tank_pressure_pa)``) for SciPy and control
   design.
+- :func:`characterize`: the thruster datasheet (impulse bit against on-time, minimum
+  impulse bit, delays, rise and fall times, steady thrust and Isp against duty) as numpy
+  tables (:class:`Datasheet`); :mod:`vlm.basilisk` exports it as a Basilisk thruster.
 - :mod:`vlm.saturation`: the Antoine equation (11) and its linearisation.
 - :mod:`vlm.sensitivity`: the paper's sensitivity analysis (Table II);
   ``python -m vlm.sensitivity``.
@@ -42,6 +45,7 @@ during a run or a sweep raises :class:`KeyboardInterrupt`.
 """
 
 from vlm import saturation, sensitivity
+from vlm.datasheet import Datasheet, characterize
 from vlm._vlm import (
     ChannelModel,
     Run,
@@ -58,12 +62,14 @@ from vlm._vlm import (
 
 __all__ = [
     "ChannelModel",
+    "Datasheet",
     "Run",
     "Scenario",
     "ScenarioError",
     "SimulationError",
     "VlmError",
     "__version__",
+    "characterize",
     "nozzle",
     "required_heater_power",
     "saturation",

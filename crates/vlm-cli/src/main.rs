@@ -4,10 +4,12 @@
 //! ([`run`]), writes the log ([`mcap_log`], [`messages`]) and prints the summary
 //! ([`report`]). Exit codes are listed in [`error`].
 
+mod characterize;
 mod error;
 mod input;
 mod mcap_log;
 mod messages;
+mod plots;
 mod progress;
 mod report;
 mod run;
@@ -70,12 +72,52 @@ enum Command {
     },
     /// Print the JSON Schema of the scenario format (for editors: completion and checking).
     Schema,
+    /// The thruster datasheet of one thruster of a scenario: impulse bit against on-time,
+    /// minimum impulse bit, delays, rise and fall times, steady thrust and Isp against duty,
+    /// at several tank pressures (JSON and CSV tables, a summary, PNG plots).
+    #[command(after_help = CHARACTERIZE_AFTER_HELP)]
+    Characterize(CharacterizeArgs),
     /// Print a built-in scenario in full (every field), as a starting point to edit.
     Scenario {
         /// Which scenario.
         #[arg(value_enum)]
         name: BuiltIn,
     },
+}
+
+const CHARACTERIZE_AFTER_HELP: &str = "\
+Every run starts from the scenario's initial channel state (valve shut, chamber dry and
+evacuated, chip at initial.chip_temperature_k) at a constant tank pressure. Definitions:
+docs/model.md section 13. Tables: datasheet.json (everything, with the build-up and tail-off
+traces), summary.csv, pulses.csv, duty.csv, step.csv. Plots (--plots): impulse_bit.png,
+duty.png, isp.png, build_up.png, tail_off.png.
+
+Exit codes: 0 success, 1 a run failed or a file could not be written, 2 bad input or usage.";
+
+#[derive(Debug, clap::Args)]
+struct CharacterizeArgs {
+    /// Scenario file (JSON); without it, the built-in paper scenario.
+    #[arg(value_name = "FILE")]
+    file: Option<PathBuf>,
+    /// Directory of the tables [default: out/<scenario name>-datasheet].
+    #[arg(short, long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    /// Also draw the PNG plots into DIR.
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
+    /// Print the whole datasheet as JSON on stdout instead of the summary.
+    #[arg(long)]
+    json: bool,
+    /// Which thruster of the scenario (index into `thrusters`).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    thruster: usize,
+    /// A tank pressure, Pa (repeat for several) [default: the tank's initial pressure, with
+    /// half and with 90 % of its propellant used].
+    #[arg(long = "tank-pressure", value_name = "PA")]
+    tank_pressures: Vec<f64>,
+    /// A reduced grid: 7 on-times (0.1-100 ms) and 6 duties, for a quick look.
+    #[arg(long)]
+    quick: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -155,6 +197,15 @@ fn dispatch(cli: Cli) -> u8 {
             Err(e) => return e.exit_code(),
             Ok(()) => Ok(()),
         },
+        Command::Characterize(a) => characterize::run(&characterize::CharacterizeOptions {
+            file: a.file,
+            output: a.output,
+            plots: a.plots,
+            json: a.json,
+            thruster: a.thruster,
+            tank_pressures_pa: a.tank_pressures,
+            quick: a.quick,
+        }),
         Command::Schema => {
             let text = serde_json::to_string_pretty(&Scenario::json_schema())
                 .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));

@@ -16,13 +16,16 @@
 //! - [`tank`]: the N2-pressurised tank (36);
 //! - [`attitude`]: rigid body (8), thruster torques (9), quaternions (10), PD law (37)
 //!   and thrust allocation;
-//! - [`integrators`]: RK4, Dormand-Prince 5(4), and an L-stable Rosenbrock method.
+//! - [`integrators`]: RK4, Dormand-Prince 5(4), and an L-stable Rosenbrock method;
+//! - [`characterize`]: the thruster datasheet (impulse bits, delays, rise and fall, steady
+//!   thrust against duty) of one channel.
 //!
 //! Every model function names the paper equation it implements; `docs/model.md` lists
 //! each equation, parameter and deviation.
 #![warn(missing_docs)]
 
 pub mod attitude;
+pub mod characterize;
 pub mod control;
 pub mod energy;
 pub mod faults;

@@ -15,6 +15,7 @@
 //!   (20)-(22), vectorised over numpy float64 arrays ([`saturation`]).
 
 mod channel;
+mod datasheet;
 mod energy;
 mod errors;
 mod flatten;
@@ -45,6 +46,7 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(energy::required_heater_power, m)?)?;
     m.add_function(wrap_pyfunction!(energy::nozzle, m)?)?;
+    m.add_function(wrap_pyfunction!(datasheet::characterize_json, m)?)?;
 
     // The full dotted name makes `__name__` right, and `add_submodule` binds it as
     // `saturation`. A submodule of an extension module is no package: registering it in

@@ -25,6 +25,7 @@ __all__ = [
     "sweep",
     "required_heater_power",
     "nozzle",
+    "characterize_json",
     "saturation",
 ]
 
@@ -149,3 +150,12 @@ class _NozzleOutput(TypedDict):
     chamber_temperature_k: float
 
 def nozzle(scenario: Scenario, chamber_pressure_pa: float, thruster: int = 0) -> _NozzleOutput: ...
+
+def characterize_json(
+    scenario: Scenario,
+    thruster: int = 0,
+    tank_pressures_pa: Sequence[float] | None = None,
+    on_times_s: Sequence[float] | None = None,
+    duties: Sequence[float] | None = None,
+    rtol: float | None = None,
+) -> str: ...
