@@ -125,8 +125,10 @@ def characterize(
 ) -> Datasheet:
     """The datasheet of thruster ``thruster`` of ``scenario`` (default: the paper's).
 
-    Grids left ``None`` take the full datasheet's: 25 on-times from 0.1 to 100 ms, duties
-    0.02, 0.03, 0.05 to 1 by 0.05, and the tank's pressure full, half used and 90 % used.
+    Grids left ``None`` take the full datasheet's: 49 on-times from 0.1 to 100 ms
+    (log-spaced), duties 0.02, 0.03, 0.05 to 1 by 0.05, and the tank's pressure full, half
+    used and 90 % used (each given pressure must lie between the tank's empty and full
+    pressures).
     Raises :class:`vlm.ScenarioError` for a bad option (naming it) and
     :class:`vlm.SimulationError` for a numerical failure.
     """

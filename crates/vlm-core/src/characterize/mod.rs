@@ -40,7 +40,8 @@ pub const G0_M_S2: f64 = 9.806_65;
 pub struct DatasheetOptions {
     /// Which of the scenario's thrusters (index into `thrusters`).
     pub thruster: usize,
-    /// Tank pressures, Pa; empty: [`default_tank_pressures_pa`] of the scenario's tank.
+    /// Tank pressures, Pa, each within [`tank_pressure_range_pa`] of the scenario's tank;
+    /// empty: [`default_tank_pressures_pa`].
     pub tank_pressures_pa: Vec<f64>,
     /// Single-pulse on-times, s (each in (0, 10 s]).
     pub on_times_s: Vec<f64>,
@@ -101,8 +102,9 @@ impl DatasheetOptions {
                 format!("an index of the scenario's thrusters, 0 to {}", n - 1),
             ));
         }
+        let (lo, hi) = tank_pressure_range_pa(scenario);
         for (i, p) in self.tank_pressures_pa.iter().enumerate() {
-            crate::validate::in_range("", &format!("tank_pressures_pa[{i}]"), *p, 1e3, 1e8)?;
+            check_tank_pressure(&format!("tank_pressures_pa[{i}]"), *p, lo, hi)?;
         }
         if self.on_times_s.is_empty() {
             return Err(ParameterError::new("on_times_s", "[]", "at least one on-time"));
@@ -124,6 +126,26 @@ impl DatasheetOptions {
         crate::validate::in_range("", "rtol", self.rtol, 1e-12, 1e-3)?;
         crate::validate::in_range("", "max_step_s", self.max_step_s, 1e-7, 1.0)?;
         Ok(())
+    }
+}
+
+/// The tank pressures the scenario's tank passes through, Pa: from its initial pressure
+/// down to the pressure with all of its propellant used (eq. (36)).
+pub fn tank_pressure_range_pa(scenario: &Scenario) -> (f64, f64) {
+    let tank = Tank::new_unchecked(scenario.tank);
+    (tank.pressure_pa(0.0), tank.pressure_pa(scenario.tank.initial_propellant_kg))
+}
+
+fn check_tank_pressure(field: &str, p: f64, lo: f64, hi: f64) -> Result<(), ParameterError> {
+    // A relative slack of 1e-12 for pressures computed from the same closed form.
+    if p.is_finite() && p >= lo * (1.0 - 1e-12) && p <= hi * (1.0 + 1e-12) {
+        Ok(())
+    } else {
+        Err(ParameterError::new(
+            field,
+            p.to_string(),
+            format!("a pressure the scenario's tank passes through, {lo} to {hi} Pa (empty to full)"),
+        ))
     }
 }
 
@@ -361,7 +383,8 @@ pub fn single_pulse(
 ) -> Result<Pulse, CharacterizeError> {
     let s = setup(scenario, opts)?;
     crate::validate::in_range("", "on_time_s", on_time_s, 1e-7, 10.0)?;
-    crate::validate::in_range("", "tank_pressure_pa", p_tank_pa, 1e3, 1e8)?;
+    let (lo, hi) = tank_pressure_range_pa(scenario);
+    check_tank_pressure("tank_pressure_pa", p_tank_pa, lo, hi)?;
     if s.chan.energy.is_some() {
         pulse::<CH_STATES_ENERGY>(&s, opts, p_tank_pa, on_time_s)
     } else {

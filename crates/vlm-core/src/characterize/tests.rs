@@ -195,8 +195,11 @@ fn bad_options_are_named() {
     o.duties = vec![0.5, 1.5];
     let e = characterize(&sc, &o).unwrap_err().to_string();
     assert!(e.contains("duties[1]") && e.contains("1.5"), "{e}");
-    let mut o = DatasheetOptions::full();
-    o.tank_pressures_pa = vec![-1.0];
-    let e = characterize(&sc, &o).unwrap_err().to_string();
-    assert!(e.contains("tank_pressures_pa[0]"), "{e}");
+    // The paper's tank: 5 bar full, 10 cm^3 of ullage in 40 cm^3, so 1.25 bar empty.
+    for bad in [-1.0, 6e5, 1.2e5, f64::NAN] {
+        let mut o = DatasheetOptions::full();
+        o.tank_pressures_pa = vec![2e5, bad];
+        let e = characterize(&sc, &o).unwrap_err().to_string();
+        assert!(e.contains("tank_pressures_pa[1]") && e.contains("125000 to 500000 Pa"), "{e}");
+    }
 }
