@@ -144,7 +144,7 @@ fn check_tank_pressure(field: &str, p: f64, lo: f64, hi: f64) -> Result<(), Para
         Err(ParameterError::new(
             field,
             p.to_string(),
-            format!("a pressure the scenario's tank passes through, {lo} to {hi} Pa (empty to full)"),
+            format!("a pressure the scenario's tank passes through, {lo:.0} to {hi:.0} Pa (empty to full)"),
         ))
     }
 }
