@@ -31,6 +31,9 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
 - :func:`linearize`: A, B, C, D of a scenario's plant about an operating point
   (:class:`LinearModel`, ``.to_control()`` / ``.to_scipy()``): one channel across the PWM
   (the period map of :class:`PeriodMap`, discrete) or the attitude (continuous).
+- :func:`characterize`: the thruster datasheet (impulse bit against on-time, minimum
+  impulse bit, delays, rise and fall times, steady thrust and Isp against duty) as numpy
+  tables (:class:`Datasheet`); :mod:`vlm.basilisk` exports it as a Basilisk thruster.
 - :mod:`vlm.saturation`: the Antoine equation (11) and its linearisation.
 - :mod:`vlm.sensitivity`: the paper's sensitivity analysis (Table II);
   ``python -m vlm.sensitivity``.
@@ -48,6 +51,7 @@ during a run or a sweep raises :class:`KeyboardInterrupt`.
 """
 
 from vlm import saturation, sensitivity
+from vlm.datasheet import Datasheet, characterize
 from vlm._vlm import (
     ChannelModel,
     PeriodMap,
@@ -68,6 +72,7 @@ __all__ = [
     "ChannelModel",
     "LinearModel",
     "PeriodMap",
+    "Datasheet",
     "Run",
     "Scenario",
     "ScenarioError",
@@ -75,6 +80,7 @@ __all__ = [
     "VlmError",
     "__version__",
     "linearize",
+    "characterize",
     "nozzle",
     "required_heater_power",
     "saturation",

@@ -27,6 +27,7 @@ __all__ = [
     "required_heater_power",
     "nozzle",
     "attitude_matrices",
+    "characterize_json",
     "saturation",
 ]
 
@@ -203,3 +204,11 @@ class _AttitudeMatrices(TypedDict):
     torque_matrix_m: list[list[float]]
 
 def attitude_matrices(scenario: Scenario) -> _AttitudeMatrices: ...
+def characterize_json(
+    scenario: Scenario,
+    thruster: int = 0,
+    tank_pressures_pa: Sequence[float] | None = None,
+    on_times_s: Sequence[float] | None = None,
+    duties: Sequence[float] | None = None,
+    rtol: float | None = None,
+) -> str: ...
