@@ -1102,6 +1102,95 @@ def datasheet(v: Values) -> None:
     )
 
 
+# Fast stepping against exact stepping (validation.md §13): the scenarios of the contract.
+FAST_SCENARIOS = [
+    ("paper", None, None),
+    ("single_thruster_step", "single_thruster_step.json", None),
+    ("open_loop_coast", "open_loop_coast.json", None),
+    ("three_axis_slew", "three_axis_slew.json", None),
+    ("paper_energy (200 s)", "paper_energy.json", 200.0),
+]
+# A sample's neighbourhood (0.5 s at 100 Hz), the window of the hold's means (±5 s), and
+# the fraction of its peak below which a chamber is in the attitude hold (tests/fast.rs).
+FAST_NEIGHBOURHOOD = 50
+FAST_MEAN_WINDOW = 500
+FAST_HOLD = 1e-2
+
+
+def fast_stepping(v: Values) -> None:
+    """Section 13: fast stepping (model.md §10c) against exact stepping, the contract's
+    measures (the same as crates/vlm-core/tests/fast.rs, which asserts them)."""
+    rows = []
+    for name, file, duration in FAST_SCENARIOS:
+        sc = vlm.Scenario.paper() if file is None else vlm.Scenario.from_file(ROOT / "scenarios" / file)
+        if duration is not None:
+            sc = sc.with_overrides({"duration_s": duration})
+        exact = vlm.simulate(sc, log_rate_hz=100.0)
+        fast = vlm.simulate(sc.with_overrides({"integrator.stepping": "fast"}), log_rate_hz=100.0)
+        tight = vlm.simulate(sc.with_overrides({"integrator.rtol": sc.get("integrator.rtol") / 10.0}), log_rate_hz=100.0)
+        e, f = exact.summary, fast.summary
+        rel = lambda k: abs(f[k] / e[k] - 1.0)  # noqa: E731
+        q = lambda r: np.stack([r.signals[f"attitude.quaternion.{c}"] for c in "wxyz"])  # noqa: E731
+        dot = np.abs(np.sum(q(exact) * q(fast), axis=0)).clip(max=1.0)
+        attitude = float(np.max(2.0 * np.degrees(np.arccos(dot))))
+        pressure, hold_fast, hold_tight, chip = 0.0, 0.0, 0.0, 0.0
+        for c in range(len(sc.get("thrusters"))):
+            pe, pf, pt = (r.signals[f"thruster{c}.chamber_pressure_pa"] for r in (exact, fast, tight))
+            peak = float(pe.max())
+            scale = np.maximum(np.abs(pe), max(1e-3 * peak, 1e-300))
+            repro = np.abs(pt - pe) <= 1e-3 * scale
+            n = len(pe)
+            for i in range(n):
+                lo, hi = max(0, i - FAST_NEIGHBOURHOOD), min(n, i + FAST_NEIGHBOURHOOD + 1)
+                if pe[i] >= FAST_HOLD * peak and repro[lo:hi].all():
+                    pressure = max(pressure, abs(pf[i] - pe[i]) / scale[i])
+                else:
+                    lo, hi = max(0, i - FAST_MEAN_WINDOW), min(n, i + FAST_MEAN_WINDOW + 1)
+                    me, mf, mt = pe[lo:hi].mean(), pf[lo:hi].mean(), pt[lo:hi].mean()
+                    s_me = max(abs(me), 1e-3 * peak, 1e-300)
+                    hold_fast, hold_tight = max(hold_fast, abs(mf - me) / s_me), max(hold_tight, abs(mt - me) / s_me)
+            te, tf = exact.signals[f"thruster{c}.chip_temperature_k"], fast.signals[f"thruster{c}.chip_temperature_k"]
+            chip = max(chip, float(np.max(np.abs(tf - te))))
+        fs = f["fast"]
+        taken = fs["replayed_channel_periods"] / (fs["replayed_channel_periods"] + fs["exact_channel_periods"])
+        v.claim(
+            rel("total_impulse_n_s") <= 1e-4 and rel("propellant_used_kg") <= 1e-4 and attitude <= 0.01
+            and pressure <= 0.01 and hold_fast <= hold_tight + 0.01 and chip <= 0.01,
+            "validation.md §13",
+            f"fast stepping meets the accuracy contract on {name}",
+        )
+        hold = "-" if hold_fast == 0.0 and hold_tight == 0.0 else f"{100 * hold_fast:.2f} % ({100 * hold_tight:.2f} %)"
+        rows.append(
+            [
+                name,
+                f"{100 * taken:.0f} %",
+                f"{e['steps']} / {f['steps']}",
+                sci(max(rel("total_impulse_n_s"), 1e-16), 1),
+                sci(max(rel("propellant_used_kg"), 1e-16), 1),
+                sci(max(attitude, 1e-16), 1),
+                f"{100 * pressure:.3f} %",
+                hold,
+                sci(chip, 1) if chip > 0.0 else "0",
+                sci(fs["max_impulse_error"], 1),
+            ]
+        )
+    v["fast_contract"] = table(
+        [
+            "scenario",
+            "periods from the fit",
+            "steps, exact / fast",
+            "total impulse",
+            "propellant",
+            "attitude (deg)",
+            "chamber pressure",
+            "hold: 10 s means (exact at rtol/10)",
+            "chip (K)",
+            "largest check",
+        ],
+        rows,
+    )
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -1113,6 +1202,7 @@ def compute(runs: Runs) -> Values:
     energy_balance(v)
     linearisation(v)
     datasheet(v)
+    fast_stepping(v)
     return v
 
 

@@ -397,11 +397,15 @@ def analyze(
     quick: bool = False,
     method: str = "auto",
     exhaust_temperature: str = "flow_consistent",
+    stepping: str = "exact",
 ) -> Analysis:
     """The full analysis (2^10 + 2^11 runs, plus a reference for each), or with ``quick``
     the three strongest parameters of each model in the paper (2^3 + 2^3 runs).
-    ``exhaust_temperature`` selects the nozzle's ``T_1`` (see :func:`reference_scenario`)."""
+    ``exhaust_temperature`` selects the nozzle's ``T_1`` (see :func:`reference_scenario`);
+    ``stepping`` is ``integrator.stepping`` (``"fast"``: docs/model.md §10c)."""
     scenario = reference_scenario(duration_s, thrust_n, exhaust_temperature)
+    if stepping != "exact":
+        scenario = scenario.with_overrides({"integrator.stepping": stepping})
     window = max(0.0, duration_s - 1.0)
     thruster = THRUSTER_PARAMETERS
     valve = VALVE_PARAMETERS
@@ -576,9 +580,16 @@ def main(argv: Sequence[str] | None = None, *, echo: Callable[[str], None] = pri
         help="the chamber temperature in the exhaust velocity (2): implied by the flow term, or "
         "T_sat(p1) of (11) as the paper's literal reading (default: %(default)s)",
     )
+    parser.add_argument(
+        "--fast", action="store_true", help="fast stepping (integrator.stepping = \"fast\", docs/model.md §10c)"
+    )
     args = parser.parse_args(argv)
     analysis = analyze(
-        duration_s=args.duration, threads=args.threads, quick=args.quick, exhaust_temperature=args.exhaust_temperature
+        duration_s=args.duration,
+        threads=args.threads,
+        quick=args.quick,
+        exhaust_temperature=args.exhaust_temperature,
+        stepping="fast" if args.fast else "exact",
     )
     text = to_markdown(analysis)
     echo(text)

@@ -57,12 +57,12 @@ pub const WINDOW: usize = 24;
 /// drift in a steady loop, so a tenth is enough. The valve and chamber states are not
 /// extrapolated at all: their map has kinks the window may not have seen (the chamber
 /// running out of liquid changes its vaporisation within two periods, model.md §10b).
-pub const EXTRAPOLATION: [f64; INPUTS] = [0.1, 0.5, 0.25, 0.25, 0.0, 0.25, 0.5];
+pub const EXTRAPOLATION: [f64; INPUTS] = [0.25, 0.5, 0.25, 0.25, 0.0, 0.25, 0.5];
 /// How far beyond the window's points a query may lie, in leverage: the largest
 /// leverage of the window's periods times this (leverage grows as the square of the
 /// distance from the centre of the data, so 1.5 is 1.22 times the outermost period's
 /// distance).
-pub const LEVERAGE_FACTOR: f64 = 1.5;
+pub const LEVERAGE_FACTOR: f64 = 2.0;
 /// The largest distance of the duty from the window's when the window holds one duty
 /// (absolute): at the paper's duties (0.25-0.8, crack duty about 0.25) it moves a period's
 /// impulse by at most `5e-5` of itself.
@@ -189,6 +189,8 @@ struct Window<const C: usize> {
     /// Periods in the window that the fit was made without (each predicted by it within
     /// the budgets).
     unfitted: usize,
+    /// Periods to wait before a window that gave no fit is fitted again.
+    retry_in: usize,
     /// The newest sample's end mode and heater drive.
     mode: PlungerMode,
     heater: HeaterDrive,
@@ -203,6 +205,7 @@ impl<const C: usize> Window<C> {
         fit: None,
         stale: false,
         unfitted: 0,
+        retry_in: 0,
         mode: PlungerMode::Seated,
         heater: HeaterDrive::ConstantPower { power_w: 0.0 },
         last_duty: f64::NAN,
@@ -330,12 +333,12 @@ where
         }
         // Fitted when first needed after a period the fit had not predicted joined the
         // window (in a transient, periods join one after the other and none is asked for).
-        if w.stale {
+        if w.stale && w.retry_in == 0 {
             self.refresh(c, r);
         }
         let w = &self.windows[c][r];
         let found = w.fit.as_ref().and_then(|fit| Self::query(fit, x)).map(|inc| (inc, w.mode));
-        if found.is_none() && w.unfitted > 0 {
+        if found.is_none() && w.unfitted > 0 && w.retry_in == 0 {
             // The fit leaves out the newest periods: fitted with them, it may cover `x`.
             self.refresh(c, r);
             let w = &self.windows[c][r];
@@ -347,6 +350,10 @@ where
     fn refresh(&mut self, c: usize, r: usize) {
         let fit = self.refit(c, &self.windows[c][r]);
         let w = &mut self.windows[c][r];
+        // A window that gives no fit is tried again only after REFIT_EVERY more periods
+        // (it fails for a reason a single period rarely removes: mixed contact regimes, a
+        // transient inside it).
+        w.retry_in = if fit.is_none() { REFIT_EVERY } else { 0 };
         w.fit = fit;
         w.stale = false;
         w.unfitted = 0;
@@ -521,6 +528,7 @@ where
         w.mode = mode;
         w.heater = heater;
         w.last_duty = duty;
+        w.retry_in = w.retry_in.saturating_sub(1);
         // A period the fit predicted within its budgets leaves it as good as it was: it is
         // refitted with the newest periods only every [`REFIT_EVERY`] of them (or when a
         // query falls outside it).
