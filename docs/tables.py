@@ -1003,6 +1003,9 @@ def linearisation(v: Values) -> None:
         out["rise_time_simulated_s"] < VALVE_RISE_LIMIT_S and out["overshoot_simulated"] < VALVE_OVERSHOOT_LIMIT,
         "validation.md §11",
         "the designed PI meets the paper's valve-loop requirements in vlm",
+    )
+
+
 # The Basilisk comparison's pulse train (validation.md §12) and the effector's steps.
 BASILISK_ON_TIMES_S = [5e-3, 1e-2, 2e-2, 5e-2, 1e-1]
 BASILISK_STEPS_S = [1e-3, 5e-3]

@@ -8,16 +8,26 @@ use std::sync::atomic::Ordering;
 
 use common::{ALLOCATIONS, COUNTING, Counting};
 
-use vlm_core::scenario::Scenario;
+use vlm_core::scenario::{Scenario, Stepping};
 use vlm_core::system::Simulation;
 use vlm_core::system::simulation::Discard;
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Exact stepping, then fast stepping (its windows and fits are allocated once, when the
+/// run is set up, docs/model.md §10c: the periods it integrates, fits and predicts allocate
+/// nothing). One test: the counting allocator is global, a second test thread would count.
 #[test]
 fn pwm_periods_allocate_nothing() {
-    let mut sim = Simulation::new(&Scenario::paper()).expect("valid");
+    periods_allocate_nothing(Stepping::Exact);
+    periods_allocate_nothing(Stepping::Fast);
+}
+
+fn periods_allocate_nothing(stepping: Stepping) {
+    let mut scenario = Scenario::paper();
+    scenario.integrator.stepping = stepping;
+    let mut sim = Simulation::new(&scenario).expect("valid");
     // Into the thrust phase (0.5 mN, chamber dry), past the first command.
     while sim.time_s() < 5.0 {
         sim.step_period(&mut Discard).expect("runs");

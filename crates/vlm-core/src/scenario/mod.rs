@@ -394,11 +394,11 @@ pub enum Stepping {
     /// reference).
     #[default]
     Exact,
-    /// A channel in a periodic steady state repeats its last integrated period's
-    /// increments while its start, duty, heater drive and tank pressure stay within the
-    /// replay bounds (docs/model.md §10b), with exact periods at every command, near
-    /// depletion and at least every few hundred periods; partitioned coupling only (with
-    /// `coupled` or `recorder.pwm_edges` every period is exact, with a warning).
+    /// Most periods taken from a model of each channel's PWM period map, fitted to the
+    /// periods integrated and checked against them (docs/model.md §10c); within 1e-4 of the
+    /// total impulse of exact stepping (the accuracy contract, docs/validation.md §13).
+    /// Partitioned coupling only: with `coupled` or `recorder.pwm_edges` every period is
+    /// exact, with a warning.
     Fast,
 }
 
@@ -420,7 +420,7 @@ pub struct IntegratorParams {
     pub rk4_step_s: f64,
     /// How the state is split among integrators (default `partitioned`).
     pub coupling: Coupling,
-    /// `exact` (default) or `fast` (period replay, docs/model.md §10b).
+    /// `exact` (default) or `fast` (docs/model.md §10c).
     pub stepping: Stepping,
 }
 

@@ -1,6 +1,6 @@
 //! Fast stepping (`integrator.stepping = "fast"`): a local model of each channel's PWM
 //! period map, fitted to the periods integrated and checked against them (docs/model.md
-//! §10b).
+//! §10c).
 //!
 //! Over one PWM period a channel is a map from its inputs — the duty `D`, the tank pressure
 //! at the period start `p_t`, and its start vector `s` (plunger position and coil current,
@@ -54,13 +54,16 @@ pub const WINDOW: usize = 24;
 /// monotonically, so a query lies beyond the window in them: the newest period of the
 /// window is at most `limit + 1` periods old while the window spans [`WINDOW`] times that,
 /// and half the window's range is some 12 of those steps. The duty dithers about its
-/// drift in a steady loop, so a tenth is enough. The valve and chamber states are not
-/// extrapolated at all: their map has kinks the window may not have seen (the chamber
-/// running out of liquid changes its vaporisation within two periods, model.md §10b).
+/// drift in a steady loop and steps from one firing period to the next in the attitude
+/// hold: a quarter (a tenth integrated 65 % more periods of the paper scenario, with the
+/// /// same errors against exact stepping, docs/model.md §10c); the plunger, the current and
+/// the vapour a quarter too. The chamber's liquid is not extrapolated at all: the map has
+/// a kink there the window may not have seen (the chamber running out of liquid changes
+/// its vaporisation within two periods, model.md §10c).
 pub const EXTRAPOLATION: [f64; INPUTS] = [0.25, 0.5, 0.25, 0.25, 0.0, 0.25, 0.5];
 /// How far beyond the window's points a query may lie, in leverage: the largest
 /// leverage of the window's periods times this (leverage grows as the square of the
-/// distance from the centre of the data, so 1.5 is 1.22 times the outermost period's
+/// distance from the centre of the data, so 2 is 1.41 times the outermost period's
 /// distance).
 pub const LEVERAGE_FACTOR: f64 = 2.0;
 /// The largest distance of the duty from the window's when the window holds one duty
