@@ -6,7 +6,7 @@ mod common;
 
 use std::sync::atomic::Ordering;
 
-use common::{ALLOCATIONS, COUNTING, Counting};
+use common::{ALLOCATIONS, Counting, count_here};
 
 use nalgebra::Vector3;
 use vlm_core::attitude::{AllocationMethod, Allocator, MAX_THRUSTERS, ThrusterGeometry};
@@ -16,6 +16,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn allocate_does_not_allocate() {
+    common::assert_counting_works();
     let g = ThrusterGeometry::default();
     let b = g.torque_matrix();
     let cols: Vec<Vector3<f64>> = (0..4).map(|i| b.column(i).into_owned()).collect();
@@ -39,7 +40,7 @@ fn allocate_does_not_allocate() {
     for a in &mut allocators {
         let f = &mut thrust[..a.thruster_count()];
         ALLOCATIONS.store(0, Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
+        count_here(true);
         for k in 0..3000 {
             let s = f64::from(k);
             // Up to ~3x the reach about x and y: many saturated requests.
@@ -50,7 +51,7 @@ fn allocate_does_not_allocate() {
             calls += 1;
         }
         a.allocate(&Vector3::new(f64::NAN, 0.0, 0.0), f);
-        COUNTING.store(false, Ordering::SeqCst);
+        count_here(false);
         let n = ALLOCATIONS.load(Ordering::SeqCst);
         assert_eq!(n, 0, "{n} allocations in {:?} allocate calls", a.method());
     }

@@ -6,7 +6,7 @@ mod common;
 
 use std::sync::atomic::Ordering;
 
-use common::{ALLOCATIONS, COUNTING, Counting};
+use common::{ALLOCATIONS, Counting, count_here};
 
 use vlm_core::scenario::{Scenario, Stepping};
 use vlm_core::system::Simulation;
@@ -20,6 +20,7 @@ static GLOBAL: Counting = Counting;
 /// nothing). One test: the counting allocator is global, a second test thread would count.
 #[test]
 fn pwm_periods_allocate_nothing() {
+    common::assert_counting_works();
     periods_allocate_nothing(Stepping::Exact);
     periods_allocate_nothing(Stepping::Fast);
 }
@@ -38,12 +39,12 @@ fn periods_allocate_nothing(stepping: Stepping) {
             sim.step_period(&mut Discard).expect("runs");
         }
         ALLOCATIONS.store(0, Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
+        count_here(true);
         while sim.time_s() < to {
             sim.step_period(&mut Discard).expect("runs");
             checked += 1;
         }
-        COUNTING.store(false, Ordering::SeqCst);
+        count_here(false);
         let n = ALLOCATIONS.load(Ordering::SeqCst);
         assert_eq!(n, 0, "{n} allocations in the PWM periods from {from} s to {to} s");
     }
