@@ -1,0 +1,166 @@
+//! Commands taking effect at their PWM period: duty, thrust and attitude commands, faults
+//! and their isolation, and the allocation of the attitude law's torque.
+
+use super::{
+    ActiveAttitude, AttitudeResponse, Command, Const, DimMin, Engine, EulerZyx, Fault, MAX_CHANNELS,
+    Observer, PlungerHold, STEP_MEMORY_SLOTS, ThrustPi, Thruster, ValveStep, Vector3, model, quaternion,
+};
+
+impl<const C: usize> Engine<C>
+where
+    Const<C>: DimMin<Const<C>, Output = Const<C>>,
+{
+    pub(super) fn apply_commands(&mut self, t: f64, observer: &mut dyn Observer) {
+        let tol = 1e-9 / self.f_pwm_hz;
+        while let Some(cmd) = self.scenario.commands.get(self.next_command) {
+            if cmd.at_s() > t + tol {
+                break;
+            }
+            let index = self.next_command;
+            self.next_command += 1;
+            // A clone (at command times only, not in the periods between).
+            match &self.scenario.commands[index].clone() {
+                Command::Duty { duty, .. } => {
+                    self.attitude_target = None;
+                    self.finish_attitude();
+                    self.open_valve_steps.clear();
+                    self.torque_cmd_n_m = Vector3::zeros();
+                    self.unmet_torque_n_m = Vector3::zeros();
+                    self.thrust_ref_n = [0.0; MAX_CHANNELS];
+                    let mut d = [0.0; MAX_CHANNELS];
+                    d[..duty.len()].copy_from_slice(duty);
+                    self.open_loop_duty = Some(d);
+                    self.pis = [ThrustPi::new(self.scenario.valve_control); MAX_CHANNELS];
+                    observer.event(t, &format!("open-loop duty {duty:?}"));
+                }
+                &Command::Fault { thruster, fault, isolated, .. } => {
+                    self.apply_fault(thruster, fault);
+                    let note = if isolated {
+                        self.isolate(thruster);
+                        ", isolated: the allocation no longer uses it"
+                    } else {
+                        ""
+                    };
+                    observer.event(t, &format!("fault: thruster {thruster}: {}{note}", fault.describe()));
+                }
+                Command::Thrust { thrust_n, .. } => {
+                    self.open_loop_duty = None;
+                    self.attitude_target = None;
+                    self.finish_attitude();
+                    self.torque_cmd_n_m = Vector3::zeros();
+                    self.unmet_torque_n_m = Vector3::zeros();
+                    self.open_valve_steps.clear();
+                    for (c, f) in thrust_n.iter().enumerate() {
+                        if (*f - self.thrust_ref_n[c]).abs() > 0.0 {
+                            self.open_valve_steps.push(self.valve_steps.len());
+                            self.valve_steps.push(ValveStep {
+                                at_s: t,
+                                channel: c,
+                                from_n: self.thrust_ref_n[c],
+                                to_n: *f,
+                                rise_time_s: None,
+                                overshoot: 0.0,
+                            });
+                        }
+                    }
+                    self.thrust_ref_n[..thrust_n.len()].copy_from_slice(thrust_n);
+                    observer.event(t, &format!("thrust command {thrust_n:?} N"));
+                }
+                &Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
+                    self.open_loop_duty = None;
+                    self.open_valve_steps.clear();
+                    self.finish_attitude();
+                    let target = EulerZyx {
+                        roll_rad: roll_deg.to_radians(),
+                        pitch_rad: pitch_deg.to_radians(),
+                        yaw_rad: yaw_deg.to_radians(),
+                    }
+                    .to_quaternion();
+                    let q = self.model.quaternion(&self.y);
+                    let (axis, angle) = quaternion::to_axis_angle(&quaternion::error(&q, &target));
+                    self.attitude_target = Some(target);
+                    self.active_attitude = Some(ActiveAttitude {
+                        index: self.attitude_responses.len(),
+                        target,
+                        axis,
+                        initial_rad: angle,
+                    });
+                    self.attitude_responses.push(AttitudeResponse {
+                        at_s: t,
+                        initial_error_deg: angle.to_degrees(),
+                        response_time_s: None,
+                        settling_time_s: None,
+                        overshoot: 0.0,
+                        final_error_deg: angle.to_degrees(),
+                    });
+                    observer.event(
+                        t,
+                        &format!(
+                            "attitude command roll {roll_deg} deg, pitch {pitch_deg} deg, yaw {yaw_deg} deg"
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
+    pub(super) fn finish_attitude(&mut self) {
+        self.active_attitude = None;
+    }
+
+    /// Puts `fault` on channel `c` from now on ([`crate::faults`]): the model's channel
+    /// changes, the controllers' (nominal) model does not. A stuck plunger is held where it
+    /// is (stuck closed: moved onto the seat; stuck open: moved to its opening), an open
+    /// coil drops its current to zero.
+    pub(super) fn apply_fault(&mut self, c: usize, fault: Fault) {
+        let pos = model::channel_index(c, model::channel::POSITION);
+        let cur = model::channel_index(c, model::channel::CURRENT);
+        let chan = self.model.channel_mut(c);
+        chan.faults.active = true;
+        match fault {
+            Fault::ValveStuckClosed => {
+                chan.faults.plunger = PlungerHold::Stuck;
+                self.y[pos] = 0.0;
+            }
+            Fault::ValveStuckOpen { position_m } => {
+                chan.faults.plunger = PlungerHold::Stuck;
+                self.y[pos] = position_m.clamp(0.0, chan.valve.params().stroke_m);
+            }
+            Fault::CoilOpenCircuit => {
+                chan.faults.coil_open = true;
+                self.y[cur] = 0.0;
+            }
+            Fault::HeaterFailed => chan.faults.heater_failed = true,
+            Fault::ThroatBlocked { area_factor } => {
+                let mut p = chan.thruster.params().clone();
+                p.throat_area_m2 *= area_factor;
+                chan.thruster = Thruster::new_unchecked(p);
+            }
+            Fault::SeatLeak { gap_m } => chan.faults.leak_gap_m = gap_m,
+        }
+        self.steppers[c].discontinuity();
+        self.step_memory[c] = [None; STEP_MEMORY_SLOTS];
+        self.parameter_class = self.parameter_classes();
+        if let Some(f) = self.fast.as_mut() {
+            f.forget(c);
+        }
+    }
+
+    /// Takes thruster `c` out of the allocation (fault detection and isolation): its limit
+    /// becomes 0, and the allocator is rebuilt by least squares (the closed form needs all
+    /// four thrusters). At command time only, not in the periods between.
+    pub(super) fn isolate(&mut self, c: usize) {
+        self.isolated[c] = true;
+        // Valid columns and limits (checked with the scenario): least squares takes any.
+        if let Ok(a) = self.scenario.allocator_without(&self.isolated[..self.n]) {
+            self.allocator = a;
+        }
+    }
+
+    /// The thrust references for the commanded torque, and the torque left unmet.
+    pub(super) fn allocate(&mut self) {
+        let n = self.n;
+        let outcome = self.allocator.allocate(&self.torque_cmd_n_m, &mut self.thrust_ref_n[..n]);
+        self.unmet_torque_n_m = outcome.unmet_torque_n_m;
+    }
+}
