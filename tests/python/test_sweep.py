@@ -62,12 +62,17 @@ def test_sweep_equals_single_runs(singles: list[dict[str, Any]], threads: int) -
     assert set(result) >= {"error", "total_impulse_n_s", "name"}
     np.testing.assert_array_equal(result["error"], [""] * 32)
     scalar = [k for k, v in singles[0].items() if not isinstance(v, list) and k != "energy"]
-    # The energy summary's scalars are `energy.<field>` (NaN: these runs do not account).
-    energy = {k for k in result if k.startswith("energy.")}
+    # The energy summary's scalars are `energy.<field>` (NaN: these runs do not account),
+    # fast stepping's are `fast.<field>` (NaN: these runs step exactly).
+    energy = {k for k in result if k.startswith(("energy.", "fast."))}
+    assert {"fast.max_impulse_error", "fast.within_contract"} <= energy
     assert energy >= {"energy.electrical_energy_j", "energy.energy_per_impulse_j_n_s"}
     assert all(np.all(np.isnan(result[k])) for k in energy)
     assert set(result) == set(scalar) | {"error", "warning"} | energy
     np.testing.assert_array_equal(result["warning"], [""] * 32)
+    fast = sweep(short().with_overrides({"integrator.stepping": "fast"}), variants(2), threads=threads)
+    np.testing.assert_array_equal(fast["fast.within_contract"], [1.0, 1.0])
+    assert np.all(fast["fast.exact_channel_periods"] > 0)
     for field in scalar:
         if field in WALL_CLOCK:
             continue

@@ -161,9 +161,14 @@ fn run_one(
 /// The scalar fields of the summary, in the order of its JSON object, and whether each is
 /// text.
 /// The scalars of the nested `energy` object are `energy.<field>` (NaN for a run without
-/// energy accounting); its per-thruster list is not swept.
+/// energy accounting); its per-thruster list is not swept. Those of `fast` are
+/// `fast.<field>` (NaN for a run with exact stepping; `fast.within_contract` 1 or 0).
 fn scalar_fields() -> Vec<(String, bool)> {
-    let example = RunSummary { energy: Some(EnergySummary::default()), ..RunSummary::default() };
+    let example = RunSummary {
+        energy: Some(EnergySummary::default()),
+        fast: Some(vlm_core::system::simulation::FastSummary::default()),
+        ..RunSummary::default()
+    };
     let mut out = Vec::new();
     if let Ok(Value::Object(map)) = serde_json::to_value(example) {
         for (k, v) in map {
@@ -220,7 +225,8 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 ///
 /// Returns a dict of numpy arrays, one element per run, in input order:
 /// - one per scalar field of the run summary (float64, NaN where the run failed; `name` is
-///   a str array);
+///   a str array), those of its `energy` and `fast` objects as `energy.<field>` and
+///   `fast.<field>` (NaN where the run has no such object);
 /// - `error`: "" where the run succeeded, else the exception class and message
 ///   (`"ScenarioError: valve.turns = -1: must be finite and > 0"`);
 /// - `warning`: "" or the variant's `Scenario.warnings()` joined by "; " (valid values
@@ -377,7 +383,7 @@ fn result_dict<'py>(py: Python<'py>, results: &[Outcome], window: bool) -> PyRes
                 .map(|s| {
                     s.as_ref()
                         .and_then(|s| summary_field(s, &field))
-                        .and_then(Value::as_f64)
+                        .and_then(|v| v.as_f64().or_else(|| v.as_bool().map(f64::from)))
                         .unwrap_or(f64::NAN)
                 })
                 .collect();
