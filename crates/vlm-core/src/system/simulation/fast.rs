@@ -12,7 +12,7 @@
 //! paper's attitude phase, where the valves chatter between duty 0 and their crack duty and
 //! every pulse starts from a seated plunger, the impulse of the firing periods is a
 //! quadratic in `D` plus a linear term in the start vapour mass to 2e-5 of itself (the fit
-//! of 1744 integrated periods, docs/performance.md).
+//! of 1744 integrated periods, docs/model.md §10c).
 //!
 //! Fast stepping keeps, per channel and regime (duty 0, between 0 and 1, and 1: three
 //! different sequences of PWM edges), the last [`WINDOW`] integrated periods, and fits to
@@ -28,10 +28,14 @@
 //! **Error control.** At most `limit` periods of a channel in a row are taken from its fit;
 //! then one is integrated, and before that period joins the window the fit's prediction of
 //! it is compared with it: an out-of-sample error, the true one-period error of the fit at
-//! the inputs the run has reached. The channel's limit halves when the error of the impulse
-//! increment exceeds [`IMPULSE_BUDGET`] (relative, with a floor of [`IMPULSE_FLOOR`] of the
-//! channel's largest period impulse) and doubles, up to [`MAX_CHAIN`], when it is below a
-//! quarter of it. The largest error found is in the summary (`fast`).
+//! the inputs the run has reached. The channel's limit halves when a check finds an error
+//! over a budget (the impulse increment's [`IMPULSE_BUDGET`], relative with a floor of
+//! [`IMPULSE_FLOOR`] of the channel's largest period impulse; the chamber masses'
+//! [`MASS_BUDGET`]; the chip's [`CHIP_BUDGET_K`]) and doubles, up to [`MAX_CHAIN`], when the
+//! impulse's error is below a quarter of its budget. The largest errors found are in the
+//! summary (`fast`). A window is fitted only if each of its periods is predicted by the
+//! others within the same budgets (leave-one-out), and a query must not lie further from
+//! the window's periods than [`LEVERAGE_FACTOR`] allows.
 //!
 //! Always integrated: the period of each command, periods that could empty the tank and
 //! every period after it ran dry, periods of a window whose integrated periods differ in
