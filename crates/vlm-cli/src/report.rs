@@ -193,17 +193,6 @@ fn fast_table(out: &mut String, f: &vlm_core::system::simulation::FastSummary) {
     grid(out, "  ", &["quantity", "value", "unit"], &rows, &[0, 2]);
 }
 
-/// The warning of a fast run whose estimated error exceeds the contract.
-pub fn fast_warning(f: &vlm_core::system::simulation::FastSummary, total_impulse_n_s: f64) -> String {
-    format!(
-        "fast stepping's estimated impulse error, {:.3e} N s, exceeds {} of the total impulse {:.6e} N s: \
-         rerun without --fast (integrator.stepping = \"exact\") for this scenario",
-        f.estimated_impulse_error_n_s,
-        vlm_core::system::simulation::CONTRACT_IMPULSE,
-        total_impulse_n_s
-    )
-}
-
 /// The power and energy table of a run with energy accounting.
 fn energy_table(out: &mut String, e: &vlm_core::system::simulation::EnergySummary) {
     let _ = writeln!(out, "\npower and energy (heaters and valve coils)");

@@ -491,10 +491,8 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     });
     let wall_s = wall.elapsed().as_secs_f64();
     let (summary, outcome) = conclude(result, log_error, &p.sim, wall_s);
-    if let Some(f) = &summary.fast
-        && !f.within_contract
-    {
-        say(opts.quiet, &format!("warning: {}", report::fast_warning(f, summary.total_impulse_n_s)));
+    if let Some(w) = summary.fast.as_ref().and_then(|f| f.contract_warning(summary.total_impulse_n_s)) {
+        say(opts.quiet, &format!("warning: {w}"));
     }
 
     // Finish the log: a closing event, the summary metadata, the summary section.

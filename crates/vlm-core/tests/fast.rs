@@ -269,3 +269,15 @@ fn identical_channels_share_their_periods() {
     // The thrust phase: four identical channels, three of them copies, every period.
     assert_eq!(f.shared_channel_periods, 3 * 4000);
 }
+
+/// A fast run whose fit's estimated error exceeds the contract says so (the CLI and the
+/// Python module print this warning); one within it does not.
+#[test]
+fn a_run_over_the_contract_is_warned_about() {
+    let within = FastSummary { within_contract: true, ..FastSummary::default() };
+    assert!(within.contract_warning(1.0).is_none());
+    let over =
+        FastSummary { within_contract: false, estimated_impulse_error_n_s: 2e-4, ..FastSummary::default() };
+    let w = over.contract_warning(1.0).expect("a warning");
+    assert!(w.contains("2.000e-4 N s") && w.contains("exact stepping"), "{w}");
+}

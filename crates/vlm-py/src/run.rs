@@ -209,7 +209,8 @@ impl PyRun {
 /// Raises `ScenarioError` for a scenario that fails validation, `SimulationError` (naming
 /// the time and the state component) when the integration fails, `ValueError` for a bad
 /// `log_rate_hz`. Issues a `UserWarning` for each of `Scenario.warnings()` (a valid value
-/// that will give wrong results) and runs anyway.
+/// that will give wrong results) and runs anyway, and one after a fast-stepping run whose
+/// fit's estimated error exceeds the accuracy contract (`summary["fast"]`).
 #[pyfunction]
 #[pyo3(signature = (scenario, *, log_rate_hz = Some(100.0)), text_signature = "(scenario, *, log_rate_hz=100.0)")]
 pub fn simulate(
@@ -234,6 +235,12 @@ pub fn simulate(
     }
     let run_scenario = sc.clone();
     let recorded = interrupt::run(py, move |cancel| record(&run_scenario, cancel))??;
+    if let Some(w) =
+        recorded.summary.fast.as_ref().and_then(|f| f.contract_warning(recorded.summary.total_impulse_n_s))
+    {
+        let message = CString::new(w).unwrap_or_default();
+        PyErr::warn(py, &user_warning, &message, 1)?;
+    }
     let n_signals = recorded.names.len();
     let n_samples = recorded.t.len();
     let signals = PyDict::new(py);

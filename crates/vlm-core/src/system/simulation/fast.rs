@@ -141,21 +141,38 @@ pub struct FastSummary {
     /// Integrated periods that checked a fit (out of sample).
     pub checks: u64,
     /// The largest error of a checked fit's impulse increment, relative to the increment
-    /// (or to [`IMPULSE_FLOOR`] of the channel's largest period impulse if that is more).
+    /// (or to `IMPULSE_FLOOR`, 1 %, of the channel's largest period impulse if that is more).
     pub max_impulse_error: f64,
     /// The largest error of a checked fit's chip temperature at the period end, K.
     pub max_chip_temperature_error_k: f64,
-    /// Checks whose impulse error exceeded [`IMPULSE_BUDGET`].
+    /// Checks whose impulse error exceeded `IMPULSE_BUDGET` (5e-5).
     pub checks_over_impulse_budget: u64,
     /// The sum over the replayed periods of their impulse error, estimated from the checks
     /// (each check's error times the periods replayed before it, no cancellation), N s.
     pub estimated_impulse_error_n_s: f64,
-    /// Whether that estimate is within [`CONTRACT_IMPULSE`] of the run's total impulse
-    /// (the CLI and the Python module warn when it is not).
+    /// Whether that estimate is within `CONTRACT_IMPULSE` (1e-4) of the run's total impulse
+    /// (the CLI and the Python module warn when it is not: [`Self::contract_warning`]).
     pub within_contract: bool,
     /// Checks that found an error over any budget (the impulse's, the chamber masses'
-    /// [`MASS_BUDGET`], the chip's [`CHIP_BUDGET_K`]): each halves the channel's limit.
+    /// `MASS_BUDGET`, the chip's `CHIP_BUDGET_K`, docs/model.md §10c): each halves the
+    /// channel's limit.
     pub checks_over_budget: u64,
+}
+
+impl FastSummary {
+    /// The warning for a run whose fit's estimated impulse error exceeds the contract
+    /// (`None` when it is within it).
+    #[must_use]
+    pub fn contract_warning(&self, total_impulse_n_s: f64) -> Option<String> {
+        (!self.within_contract).then(|| {
+            format!(
+                "fast stepping's estimated impulse error, {:.3e} N s, exceeds {CONTRACT_IMPULSE} of the \
+                 total impulse {total_impulse_n_s:.6e} N s: run this scenario with exact stepping \
+                 (integrator.stepping = \"exact\", or vlm run without --fast)",
+                self.estimated_impulse_error_n_s
+            )
+        })
+    }
 }
 
 /// One integrated period of one channel.
