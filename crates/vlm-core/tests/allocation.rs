@@ -430,39 +430,3 @@ fn invalid_inputs_are_named() {
     let a = Allocator::new(&planar, &[1e-3; 4], AllocationMethod::Auto).unwrap();
     assert_eq!(a.method(), AllocationMethod::LeastSquares);
 }
-
-/// Time per call, release build: `cargo test -p vlm-core --release --test allocation --
-/// --ignored --nocapture allocation_timing`.
-#[test]
-#[ignore = "timing, run by hand in release"]
-fn allocation_timing() {
-    let mut rng = Rng(42);
-    let g = ThrusterGeometry::default();
-    let report = |rng: &mut Rng, name: &str, b: &[Vector3<f64>], max: &[f64], method| {
-        let mut a = Allocator::new(b, max, method).unwrap();
-        let scale: f64 = b.iter().zip(max).map(|(c, m)| c.norm() * m).sum();
-        let demands: Vec<Vector3<f64>> = (0..10_000).map(|_| demand(rng, scale)).collect();
-        let mut f = vec![0.0; b.len()];
-        let mut sink = 0.0;
-        let t0 = std::time::Instant::now();
-        for _ in 0..10 {
-            for m in &demands {
-                sink += a.allocate(m, &mut f).achieved_torque_n_m.x;
-            }
-        }
-        let us = t0.elapsed().as_secs_f64() / 1e5 * 1e6;
-        println!("{name:30} {us:7.3} us/call ({sink:e})");
-    };
-    report(&mut rng, "paper, minimum_thrust", &columns(&g), &[1.25e-3; 4], AllocationMethod::MinimumThrust);
-    report(&mut rng, "paper, least_squares", &columns(&g), &[1.25e-3; 4], AllocationMethod::LeastSquares);
-    for n in [4, 8, 16] {
-        let cols: Vec<Vector3<f64>> = (0..n)
-            .map(|_| {
-                Vector3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05))
-                    .cross(&rng.unit())
-            })
-            .collect();
-        let max: Vec<f64> = (0..n).map(|_| rng.range(0.2e-3, 2e-3)).collect();
-        report(&mut rng, &format!("random {n}, least_squares"), &cols, &max, AllocationMethod::LeastSquares);
-    }
-}
