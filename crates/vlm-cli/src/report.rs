@@ -72,11 +72,19 @@ fn grid(out: &mut String, indent: &str, header: &[&str], rows: &[Vec<String>], l
     }
 }
 
+/// One row of a quantity table: the quantity, its value, its unit.
+fn row(quantity: &str, value: String, unit: &str) -> Vec<String> {
+    vec![quantity.to_owned(), value, unit.to_owned()]
+}
+
+/// A counter as the tables print it.
+fn count(v: u64) -> String {
+    v.to_string()
+}
+
 /// The summary table: one row per quantity (value, unit), then the valve-loop steps and
 /// the attitude responses.
 pub fn table(s: &RunSummary, status: &str) -> String {
-    let row = |q: &str, v: String, unit: &str| vec![q.to_owned(), v, unit.to_owned()];
-    let count = |v: u64| v.to_string();
     // "-": no such command in the run.
     let valve = |v: f64| if s.valve_steps.is_empty() { "-".to_owned() } else { number(v) };
     let att = |v: f64| if s.attitude_responses.is_empty() { "-".to_owned() } else { number(v) };
@@ -178,8 +186,6 @@ pub fn table(s: &RunSummary, status: &str) -> String {
 /// What fast stepping did.
 fn fast_table(out: &mut String, f: &vlm_core::system::simulation::FastSummary) {
     let _ = writeln!(out, "\nfast stepping (docs/model.md §10c)");
-    let row = |q: &str, v: String, unit: &str| vec![q.to_owned(), v, unit.to_owned()];
-    let count = |v: u64| v.to_string();
     let rows = vec![
         row("channel periods integrated", count(f.exact_channel_periods), ""),
         row("channel periods from the fit", count(f.replayed_channel_periods), ""),

@@ -7,7 +7,7 @@
 use nalgebra::{Const, DimMin, SVector};
 
 use crate::integrators::dopri5::{DenseStep, Dopri5};
-use crate::integrators::{DenseOutput, IntegrationError, Tolerances, roots};
+use crate::integrators::{DenseOutput, IntegrationError, Tolerances, events};
 use crate::system::Channel;
 use crate::system::model::{ChannelHeld, CurrentReference, channel, channel_absolute_tolerance};
 use crate::thruster::ChamberState;
@@ -137,9 +137,9 @@ where
             };
             self.stepper.integrate_until(&sys, t, t_end_s, &mut z, |step: &DenseStep<C>| {
                 let g_end = events(step.t_end_s(), &step.y_end());
-                let crossed = g_start.iter().zip(&g_end).any(|(a, b)| (*a >= 0.0) != (*b >= 0.0));
+                let crossed = events::crossed(&g_start, &g_end);
                 let (t_stop, y_stop) = if crossed {
-                    locate(step, &g_start, &g_end, &events)
+                    events::locate(step, &g_start, &g_end, &events)
                 } else {
                     (step.t_end_s(), step.y_end())
                 };
@@ -197,40 +197,4 @@ fn chamber<const C: usize>(y: &SVector<f64, C>) -> ChamberState {
 
 fn valve_state<const C: usize>(y: &SVector<f64, C>) -> ValveState {
     ValveState { position_m: y[channel::POSITION], current_a: y[channel::CURRENT] }
-}
-
-/// The earliest sign change of the event functions inside an accepted step, on its dense
-/// output, each solved by Anderson-Bjorck regula falsi to `1e-13 s + 1e-15 t` (as the run
-/// loop does): the time just after the change and the interpolated state there.
-fn locate<const N: usize, const M: usize>(
-    step: &DenseStep<N>,
-    g_start: &[f64; M],
-    g_end: &[f64; M],
-    events: &dyn Fn(f64, &SVector<f64, N>) -> [f64; M],
-) -> (f64, SVector<f64, N>) {
-    let mut y = SVector::<f64, N>::zeros();
-    let mut t_event = step.t_end_s();
-    for j in 0..M {
-        if (g_start[j] >= 0.0) == (g_end[j] >= 0.0) {
-            continue;
-        }
-        let t_later = t_event;
-        let (_, b) = roots::regula_falsi(
-            |t| {
-                step.interpolate_into(t, &mut y);
-                events(t, &y)[j]
-            },
-            (step.t_start_s(), g_start[j]),
-            (step.t_end_s(), g_end[j]),
-            |a, b| (b - a).abs() <= 1e-13 + 1e-15 * b.abs() || a >= t_later,
-            100,
-        );
-        t_event = t_event.min(b);
-    }
-    if t_event == step.t_end_s() {
-        y = step.y_end();
-    } else {
-        step.interpolate_into(t_event, &mut y);
-    }
-    (t_event, y)
 }

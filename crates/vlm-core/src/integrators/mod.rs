@@ -12,6 +12,7 @@ use nalgebra::{SMatrix, SVector};
 use thiserror::Error;
 
 pub mod dopri5;
+pub mod events;
 pub mod rk4;
 pub mod roots;
 pub mod rosenbrock;
