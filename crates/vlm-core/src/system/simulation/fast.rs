@@ -35,7 +35,11 @@
 //! impulse's error is below a quarter of its budget. The largest errors found are in the
 //! summary (`fast`). A window is fitted only if each of its periods is predicted by the
 //! others within the same budgets (leave-one-out), and a query must not lie further from
-//! the window's periods than [`LEVERAGE_FACTOR`] allows.
+//! the window's periods, in leverage, than the channel's trust region allows: it starts at
+//! [`LEVERAGE_FACTOR`] times the window's largest leverage, a check within the budgets at
+//! or beyond half of it (checks are evaluated up to [`LEVERAGE_FACTOR_MAX`]) with the
+//! impulse's error below a quarter of its budget doubles it, up to [`LEVERAGE_FACTOR_MAX`],
+//! and a check over a budget or a command resets it.
 //!
 //! Always integrated: the period of each command, periods that could empty the tank and
 //! every period after it ran dry, periods of a window whose integrated periods differ in
@@ -60,16 +64,38 @@ pub const WINDOW: usize = 24;
 /// and half the window's range is some 12 of those steps. The duty dithers about its
 /// drift in a steady loop and steps from one firing period to the next in the attitude
 /// hold: a quarter (a tenth integrated 65 % more periods of the paper scenario, with the
-/// /// same errors against exact stepping, docs/model.md §10c); the plunger, the current and
-/// the vapour a quarter too. The chamber's liquid is not extrapolated at all: the map has
-/// a kink there the window may not have seen (the chamber running out of liquid changes
-/// its vaporisation within two periods, model.md §10c).
-pub const EXTRAPOLATION: [f64; INPUTS] = [0.25, 0.5, 0.25, 0.25, 0.0, 0.25, 0.5];
-/// How far beyond the window's points a query may lie, in leverage: the largest
+/// same errors against exact stepping, docs/model.md §10c); the plunger, the current and
+/// the vapour a quarter too. The chamber's liquid a quarter only where it is far from
+/// running out ([`LIQUID_CLEARANCE`]), and not at all near it: the map has a kink there
+/// the window may not have seen (the chamber running out of liquid changes its
+/// vaporisation within two periods, model.md §10c).
+pub const EXTRAPOLATION: [f64; INPUTS] = [0.25, 0.5, 0.25, 0.25, 0.25, 0.25, 0.5];
+/// The chamber's liquid is extrapolated beyond the window's range only if the query's
+/// liquid is at least this many window ranges of it above zero: a window that moves by a
+/// quarter of its range per query cannot then reach the dry chamber's kink before checks
+/// have followed it there (with `limit` periods between checks, the window spans `WINDOW`
+/// checks; 4 ranges are 96 checks away). Near the kink the liquid is not extrapolated:
+/// extrapolating its decrease past the window shifted the moment the chamber ran dry by a
+/// period and cost 2e-4 of a two-thruster slew's total impulse (model.md §10c).
+pub const LIQUID_CLEARANCE: f64 = 4.0;
+/// How far beyond the window's points a query may lie at first, in leverage: the largest
 /// leverage of the window's periods times this (leverage grows as the square of the
 /// distance from the centre of the data, so 2 is 1.41 times the outermost period's
-/// distance).
+/// distance). Each channel's factor is a trust region that the out-of-sample checks move
+/// between this and [`LEVERAGE_FACTOR_MAX`] (Conn, Gould & Toint, *Trust-Region Methods*,
+/// SIAM 2000, ch. 6: the region grows where the model predicted the truth well and shrinks
+/// where it did not).
 pub const LEVERAGE_FACTOR: f64 = 2.0;
+/// The largest leverage factor a channel's checks may earn (twice the outermost period's
+/// distance). In closed loop the feedback ties the inputs to each other (the start current
+/// follows the last duty, the chamber masses follow the duty history), so a window spans a
+/// thin slab of the input space and the next period lies just off it: in the sensitivity
+/// analysis's step responses the queries refused at a factor of 2 had a leverage of 2.3-11
+/// times the window's largest (median 4.7). *Measured choice* (benches/python/
+/// bench_sensitivity.py, docs/performance.md): with 4 the analysis's outputs stay within
+/// the exact analysis's own error in its correlations; with 8 it took 14 % less time but moved
+/// 22 printed correlations by up to 0.0069, five times the exact analysis's own 0.0013.
+pub const LEVERAGE_FACTOR_MAX: f64 = 4.0;
 /// The largest distance of the duty from the window's when the window holds one duty
 /// (absolute): at the paper's duties (0.25-0.8, crack duty about 0.25) it moves a period's
 /// impulse by at most `5e-5` of itself.
@@ -120,6 +146,8 @@ const FIRST_CHAIN: u32 = 1;
 const REFIT_EVERY: usize = 6;
 /// Inputs of the period map: duty, tank pressure, the five start components.
 const INPUTS: usize = 2 + CHANNEL_STRIDE;
+/// The chamber liquid's index among the inputs.
+const LIQUID_INPUT: usize = 2 + model::channel::LIQUID;
 /// Features of the fit: 1, the inputs, the duty squared.
 const FEATURES: usize = INPUTS + 2;
 /// Regimes: duty 0, between 0 and 1, 1.
@@ -183,22 +211,48 @@ struct Sample<const C: usize> {
     events: u64,
 }
 
-/// The fit of one window.
+/// The range of a full window's inputs, in which its fit may be queried.
 #[derive(Debug, Clone, Copy)]
-struct Fit<const C: usize> {
+struct Span {
     center: [f64; INPUTS],
     half: [f64; INPUTS],
+    /// Whether the input's spread exceeds its resolution (it is a feature of the fit).
     used: [bool; INPUTS],
     /// The bound of an input left out of the fit.
     bound: [f64; INPUTS],
+    /// The number of plunger events of the window's periods (one regime of contacts).
+    events: u64,
+}
+
+impl Span {
+    /// Whether `x` lies within the span, widened by [`EXTRAPOLATION`] (the liquid's only
+    /// [`LIQUID_CLEARANCE`] ranges from running out).
+    fn contains(&self, x: &[f64; INPUTS]) -> bool {
+        (0..INPUTS).all(|j| {
+            let d = (x[j] - self.center[j]).abs();
+            if !self.used[j] {
+                return d <= self.bound[j];
+            }
+            let widen = if j == LIQUID_INPUT && x[j] < LIQUID_CLEARANCE * 2.0 * self.half[j] {
+                0.0
+            } else {
+                EXTRAPOLATION[j]
+            };
+            d <= (1.0 + widen) * self.half[j]
+        })
+    }
+}
+
+/// The fit of one window.
+#[derive(Debug, Clone, Copy)]
+struct Fit<const C: usize> {
+    span: Span,
     coef: SMatrix<f64, FEATURES, C>,
     /// The inverse of the normal equations' matrix: the leverage of a point `x` is
     /// `φ(x)ᵀ M φ(x)`.
     inverse: SMatrix<f64, FEATURES, FEATURES>,
     /// The largest leverage of the window's periods.
     max_leverage: f64,
-    /// The number of plunger events of the window's periods.
-    events: u64,
 }
 
 /// One channel's integrated periods of one regime and their fit.
@@ -220,6 +274,9 @@ struct Window<const C: usize> {
     heater: HeaterDrive,
     /// The duty of the channel's last period of this regime, integrated or not.
     last_duty: f64,
+    /// The span of the window's periods (`None` until it is full, or when its periods
+    /// differ in their contacts), kept as periods join.
+    span: Option<Span>,
 }
 
 impl<const C: usize> Window<C> {
@@ -233,6 +290,7 @@ impl<const C: usize> Window<C> {
         mode: PlungerMode::Seated,
         heater: HeaterDrive::ConstantPower { power_w: 0.0 },
         last_duty: f64::NAN,
+        span: None,
     };
 }
 
@@ -247,7 +305,7 @@ fn regime(duty: f64) -> usize {
 }
 
 fn features<const C: usize>(fit: &Fit<C>, x: &[f64; INPUTS]) -> SVector<f64, FEATURES> {
-    features_of(&fit.center, &fit.half, fit.used, x)
+    features_of(&fit.span.center, &fit.span.half, fit.span.used, x)
 }
 
 fn features_of(
@@ -277,6 +335,8 @@ pub(super) struct FastStepping<const C: usize> {
     chain: PerChannel<u32>,
     /// The channel's chain limit.
     limit: PerChannel<u32>,
+    /// The channel's leverage factor (the trust region of its fits).
+    leverage: PerChannel<f64>,
     /// `atol` of each start component.
     atol: [f64; CHANNEL_STRIDE],
     rtol: f64,
@@ -301,6 +361,7 @@ where
             windows: Box::new([[Window::EMPTY; REGIMES]; MAX_CHANNELS]),
             chain: [0; MAX_CHANNELS],
             limit: [FIRST_CHAIN; MAX_CHANNELS],
+            leverage: [LEVERAGE_FACTOR; MAX_CHANNELS],
             atol,
             rtol,
             impulse_scale: [0.0; MAX_CHANNELS],
@@ -309,15 +370,19 @@ where
         }
     }
 
-    /// A command starts a transient: every channel checks its fit after one period again.
+    /// A command starts a transient: every channel checks its fit after one period again,
+    /// within the first trust region.
     pub(super) fn restart_chains(&mut self) {
         self.limit = [FIRST_CHAIN; MAX_CHANNELS];
+        self.leverage = [LEVERAGE_FACTOR; MAX_CHANNELS];
     }
 
     /// Forgets channel `c`'s periods (its physics changed, or it stopped following a twin).
     pub(super) fn forget(&mut self, c: usize) {
         self.windows[c] = [Window::EMPTY; REGIMES];
         self.chain[c] = 0;
+        self.limit[c] = FIRST_CHAIN;
+        self.leverage[c] = LEVERAGE_FACTOR;
     }
 
     /// The inputs of a period.
@@ -340,13 +405,15 @@ where
         }
     }
 
-    /// The fit's increment at `x`, if `x` lies where the fit holds.
+    /// The fit's increment at `x` and the query's leverage relative to the window's largest,
+    /// if `x` lies where the fit holds with leverage factor `leverage`.
     fn predict(
         &mut self,
         c: usize,
         x: &[f64; INPUTS],
         heater: &HeaterDrive,
-    ) -> Option<(SVector<f64, C>, PlungerMode)> {
+        leverage: f64,
+    ) -> Option<(SVector<f64, C>, PlungerMode, f64)> {
         let r = regime(x[0]);
         let w = &self.windows[c][r];
         // A duty in quick change is a transient of the loops: the map's inputs move faster
@@ -355,18 +422,28 @@ where
         if !steady || !same_heater(heater, &w.heater) {
             return None;
         }
+        // A fit is (re)made only for a query within the window's span: in a transient the
+        // inputs leave the span one period after the other, and a fit of the window could
+        // not be used (the span costs a pass over the window, a fit 40 times that).
+        let refit_may_help =
+            w.retry_in == 0 && (w.stale || w.unfitted > 0) && w.span.is_some_and(|s| s.contains(x));
         // Fitted when first needed after a period the fit had not predicted joined the
         // window (in a transient, periods join one after the other and none is asked for).
-        if w.stale && w.retry_in == 0 {
+        if w.stale && refit_may_help {
             self.refresh(c, r);
         }
         let w = &self.windows[c][r];
-        let found = w.fit.as_ref().and_then(|fit| Self::query(fit, x)).map(|inc| (inc, w.mode));
-        if found.is_none() && w.unfitted > 0 && w.retry_in == 0 {
+        let found =
+            w.fit.as_ref().and_then(|fit| Self::query(fit, x, leverage)).map(|(inc, h)| (inc, w.mode, h));
+        if found.is_none() && w.unfitted > 0 && refit_may_help {
             // The fit leaves out the newest periods: fitted with them, it may cover `x`.
             self.refresh(c, r);
             let w = &self.windows[c][r];
-            return w.fit.as_ref().and_then(|fit| Self::query(fit, x)).map(|inc| (inc, w.mode));
+            return w
+                .fit
+                .as_ref()
+                .and_then(|fit| Self::query(fit, x, leverage))
+                .map(|(inc, h)| (inc, w.mode, h));
         }
         found
     }
@@ -383,27 +460,25 @@ where
         w.unfitted = 0;
     }
 
-    /// The fit's increment at `x`, if `x` lies where it holds.
-    fn query(fit: &Fit<C>, x: &[f64; INPUTS]) -> Option<SVector<f64, C>> {
-        let inside = (0..INPUTS).all(|j| {
-            let d = (x[j] - fit.center[j]).abs();
-            if fit.used[j] { d <= (1.0 + EXTRAPOLATION[j]) * fit.half[j] } else { d <= fit.bound[j] }
-        });
-        if !inside {
+    /// The fit's increment at `x` and its leverage relative to the window's largest, if `x`
+    /// lies where the fit holds with leverage factor `leverage`.
+    fn query(fit: &Fit<C>, x: &[f64; INPUTS], leverage: f64) -> Option<(SVector<f64, C>, f64)> {
+        if !fit.span.contains(x) {
             return None;
         }
-        // No hidden extrapolation: the query's leverage at most [`LEVERAGE_FACTOR`] times
-        // the window's largest.
+        // No hidden extrapolation: the query's leverage at most `leverage` times the
+        // window's largest.
         let phi = features(fit, x);
-        if (phi.transpose() * fit.inverse * phi)[0] > LEVERAGE_FACTOR * fit.max_leverage {
+        let ratio = (phi.transpose() * fit.inverse * phi)[0] / fit.max_leverage;
+        if ratio > leverage {
             return None;
         }
-        Some(fit.coef.transpose() * phi)
+        Some((fit.coef.transpose() * phi, ratio))
     }
 
-    /// Refits window `w` of channel `c`: `None` unless it is full and of one regime of
+    /// The span of window `w`'s periods: `None` unless it is full and of one regime of
     /// contacts.
-    fn refit(&self, c: usize, w: &Window<C>) -> Option<Fit<C>> {
+    fn span_of(&self, w: &Window<C>) -> Option<Span> {
         let mut events = None;
         let mut lo = [f64::INFINITY; INPUTS];
         let mut hi = [f64::NEG_INFINITY; INPUTS];
@@ -417,17 +492,28 @@ where
                 hi[j] = hi[j].max(s.x[j]);
             }
         }
-        let mut center = [0.0; INPUTS];
-        let mut half = [0.0; INPUTS];
-        let mut used = [false; INPUTS];
-        let mut bound = [0.0; INPUTS];
+        let mut span = Span {
+            center: [0.0; INPUTS],
+            half: [0.0; INPUTS],
+            used: [false; INPUTS],
+            bound: [0.0; INPUTS],
+            events: events?,
+        };
         for j in 0..INPUTS {
-            center[j] = 0.5 * (lo[j] + hi[j]);
-            half[j] = 0.5 * (hi[j] - lo[j]);
-            let res = self.resolution(j, center[j]);
-            used[j] = 2.0 * half[j] > res;
-            bound[j] = res;
+            span.center[j] = 0.5 * (lo[j] + hi[j]);
+            span.half[j] = 0.5 * (hi[j] - lo[j]);
+            let res = self.resolution(j, span.center[j]);
+            span.used[j] = 2.0 * span.half[j] > res;
+            span.bound[j] = res;
         }
+        Some(span)
+    }
+
+    /// Refits window `w` of channel `c`: `None` unless it is full and of one regime of
+    /// contacts.
+    fn refit(&self, c: usize, w: &Window<C>) -> Option<Fit<C>> {
+        let span = w.span?;
+        let Span { center, half, used, .. } = span;
         let mut a = SMatrix::<f64, FEATURES, FEATURES>::zeros();
         let mut b = SMatrix::<f64, FEATURES, C>::zeros();
         for s in w.samples.iter().flatten() {
@@ -450,7 +536,7 @@ where
         if !coef.iter().chain(inverse.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut fit = Fit { center, half, used, bound, coef, inverse, max_leverage: 0.0, events: events? };
+        let mut fit = Fit { span, coef, inverse, max_leverage: 0.0 };
         // The fit must predict each of its periods from the others: the leave-one-out
         // residual `r_i / (1 - h_i)` of least squares (h_i the period's leverage; Cook &
         // Weisberg, *Residuals and Influence in Regression*, 1982, §2.2) within the budgets,
@@ -519,7 +605,10 @@ where
             *m = m.max(end[k].abs());
         }
         let mut passed = false;
-        if let Some((predicted, _)) = self.predict(c, &x, &heater) {
+        // The check evaluates the fit up to the largest trust region, so that it can
+        // widen the channel's: a check beyond the channel's factor measures the error
+        // where the fit would be used next.
+        if let Some((predicted, _, ratio)) = self.predict(c, &x, &heater, LEVERAGE_FACTOR_MAX) {
             let e_imp = (predicted[ch::IMPULSE] - di).abs()
                 / di.abs().max(IMPULSE_FLOOR * self.impulse_scale[c]).max(f64::MIN_POSITIVE);
             let t = model::channel::CHIP_TEMPERATURE;
@@ -535,13 +624,19 @@ where
                 s.checks_over_impulse_budget += 1;
             }
             if self.within_budget(c, &x, &predicted, &increment) {
-                passed = true;
+                passed = ratio <= self.leverage[c];
                 if e_imp < 0.25 * IMPULSE_BUDGET {
                     self.limit[c] = (self.limit[c] * 2).min(MAX_CHAIN);
+                    // A check near the edge of the trust region (or beyond it) that the
+                    // fit passes with the same margin widens the region.
+                    if ratio > 0.5 * self.leverage[c] {
+                        self.leverage[c] = (2.0 * self.leverage[c]).min(LEVERAGE_FACTOR_MAX);
+                    }
                 }
             } else {
                 self.summary.checks_over_budget += 1;
                 self.limit[c] = (self.limit[c] / 2).max(1);
+                self.leverage[c] = LEVERAGE_FACTOR;
             }
         }
         self.chain[c] = 0;
@@ -549,6 +644,9 @@ where
         let w = &mut self.windows[c][r];
         w.samples[w.next] = Some(Sample { x, increment, events });
         w.next = (w.next + 1) % WINDOW;
+        let span = self.span_of(&self.windows[c][r]);
+        let w = &mut self.windows[c][r];
+        w.span = span;
         w.mode = mode;
         w.heater = heater;
         w.last_duty = duty;
@@ -556,7 +654,7 @@ where
         // A period the fit predicted within its budgets leaves it as good as it was: it is
         // refitted with the newest periods only every [`REFIT_EVERY`] of them (or when a
         // query falls outside it).
-        if passed && w.fit.is_some_and(|f| f.events == events) && w.unfitted + 1 < REFIT_EVERY {
+        if passed && w.fit.is_some_and(|f| f.span.events == events) && w.unfitted + 1 < REFIT_EVERY {
             w.unfitted += 1;
         } else {
             w.stale = true;
@@ -592,7 +690,7 @@ where
         }
         let heater = self.model.channel(c).heater;
         let x = FastStepping::<C>::inputs(self.duty[c], p_tank_pa, yc);
-        let Some((increment, mode)) = fast.predict(c, &x, &heater) else { return false };
+        let Some((increment, mode, _)) = fast.predict(c, &x, &heater, fast.leverage[c]) else { return false };
         let (pos, l, v) = (model::channel::POSITION, model::channel::LIQUID, model::channel::VAPOUR);
         let stroke = self.model.channel(c).valve.params().stroke_m;
         let atol = fast.atol;
