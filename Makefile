@@ -91,6 +91,7 @@ bench: build-python-release
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches
 	$(VENV_PY) benches/python/bench_python.py
 	$(VENV_PY) benches/python/bench_distributed.py
+	$(VENV_PY) benches/python/bench_sensitivity.py
 
 # Every bench once (criterion's --test mode; the Python benches --quick, on the dev build
 # `make test` installs): they must keep running, they are not measured here.
@@ -98,6 +99,7 @@ bench-smoke: build-python
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches -- --test
 	$(VENV_PY) benches/python/bench_python.py --quick
 	$(VENV_PY) benches/python/bench_distributed.py --quick
+	$(VENV_PY) benches/python/bench_sensitivity.py --quick
 
 lint:
 	$(CARGO) fmt --all --check

@@ -2,7 +2,10 @@
 
 1. ``sweep``: 256 short single-channel closed-loop runs through ``vlm.sweep`` with
    ``threads=1`` and ``threads=2`` (median of 3), and the speed-up.
-2. ``scipy``: one valve + thruster channel (8 V DC, 5 bar, 0.2 s from an open valve) at
+2. ``fast sweep``: 12 variants of the paper scenario's first 200 s with fast stepping
+   (``integrator.stepping = "fast"``) with ``threads=1`` and ``threads=2`` (median of 3):
+   fast stepping keeps the sweep's parallel speed-up.
+3. ``scipy``: one valve + thruster channel (8 V DC, 5 bar, 0.2 s from an open valve) at
    rtol 1e-8: ``scipy.integrate.solve_ivp`` (Radau, LSODA) on ``vlm.ChannelModel.rhs``
    against vlm's own integration of the same channel (``ChannelModel.integrate``, DOPRI5
    in Rust), wall time and delivered mass.
@@ -48,6 +51,23 @@ def sweep_bench(runs: int, repeats: int) -> None:
     print(f"| sweep speed-up, 2 threads over 1 | {medians[1] / medians[2]:.2f}x | |")
 
 
+def fast_sweep_bench(variants: int, duration_s: float, repeats: int) -> None:
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": duration_s, "integrator.stepping": "fast"})
+    overrides = {"thruster.alpha1": np.linspace(0.046, 0.05, variants)}
+    medians = {}
+    for threads in (1, 2):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            r = vlm.sweep(sc, overrides, threads=threads)
+            times.append(time.perf_counter() - t0)
+            assert all(e == "" for e in r["error"])
+        medians[threads] = statistics.median(times)
+        print(f"| fast-stepping sweep, {variants} paper runs of {duration_s:g} s, threads = {threads} "
+              f"| {medians[threads]:.3f} s | |")
+    print(f"| fast-stepping sweep speed-up, 2 threads over 1 | {medians[1] / medians[2]:.2f}x | |")
+
+
 def scipy_bench(repeats: int) -> None:
     import scipy.integrate as si
 
@@ -89,9 +109,10 @@ def scipy_bench(repeats: int) -> None:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, no repetitions")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, 2 fast ones of 2 s, no repetitions")
     args = parser.parse_args()
     print("| benchmark | median | notes |")
     print("|---|---|---|")
     sweep_bench(runs=32 if args.quick else 256, repeats=1 if args.quick else 3)
+    fast_sweep_bench(variants=2 if args.quick else 12, duration_s=2.0 if args.quick else 200.0, repeats=1 if args.quick else 3)
     scipy_bench(repeats=1 if args.quick else 3)

@@ -1,0 +1,141 @@
+"""The paper's sensitivity analysis (Table II) with exact and with fast stepping.
+
+Both studies of :mod:`vlm.sensitivity` (2^10 thruster and 2^11 valve runs, each with its
+reference run, 3 s step responses of one thruster) are run three ways, one after the other
+in each repetition, so that the load of a shared machine falls on all alike:
+
+1. ``exact``: exact stepping at the scenario's tolerance (``integrator.rtol = 1e-6``), the
+   analysis as ``python -m vlm.sensitivity`` runs it;
+2. ``exact, rtol/10``: the same at a ten times tighter tolerance. It is the yardstick: how
+   far the exact analysis is from itself, that is, how much of the printed Table II is
+   integration error;
+3. ``fast``: fast stepping (``integrator.stepping = "fast"``, docs/model.md §10c) at the
+   scenario's tolerance.
+
+For each it prints, as Markdown rows: the wall time of both studies (median over the
+repetitions), the speed-up against ``exact`` (median of the per-repetition ratios), the
+largest difference from ``exact`` of each output's relative change from its reference (the
+quantity Table II ranks), the number of Table II correlations that differ from ``exact`` at
+the three decimals printed, and the largest difference of a correlation.
+
+Run: ``.venv/bin/python benches/python/bench_sensitivity.py`` (``make bench``, module from a
+release build; about a minute per repetition on two threads). ``--quick`` (``make test``'s
+smoke run): the analysis's quick mode (three parameters per study, 2^3 runs each) of 0.5 s
+runs, once, so that the bench is known to run, not to measure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+from dataclasses import dataclass
+
+import numpy as np
+
+import vlm
+from vlm.sensitivity import (
+    QUICK_THRUSTER,
+    QUICK_VALVE,
+    THRUSTER_OUTPUTS,
+    THRUSTER_PARAMETERS,
+    VALVE_OUTPUTS,
+    VALVE_PARAMETERS,
+    Study,
+    reference_scenario,
+    run_study,
+)
+
+
+@dataclass
+class Analysis:
+    thruster: Study
+    valve: Study
+
+    @property
+    def wall_time_s(self) -> float:
+        return self.thruster.wall_time_s + self.valve.wall_time_s
+
+    def studies(self) -> tuple[Study, Study]:
+        return (self.thruster, self.valve)
+
+
+def run(scenario: vlm.Scenario, quick: bool, threads: int | None) -> Analysis:
+    thruster = THRUSTER_PARAMETERS
+    valve = VALVE_PARAMETERS
+    if quick:
+        thruster = tuple(p for p in THRUSTER_PARAMETERS if p.symbol in QUICK_THRUSTER)
+        valve = tuple(p for p in VALVE_PARAMETERS if p.symbol in QUICK_VALVE)
+    window = max(0.0, scenario.duration_s - 1.0)
+    kw = {"scenario": scenario, "window_start_s": window, "threads": threads}
+    return Analysis(
+        run_study("thruster", thruster, THRUSTER_OUTPUTS, **kw),  # type: ignore[arg-type]
+        run_study("valve", valve, VALVE_OUTPUTS, **kw),  # type: ignore[arg-type]
+    )
+
+
+def compare(a: Analysis, b: Analysis) -> tuple[dict[str, float], int, float]:
+    """Largest |difference| of each output's relative change, the printed correlations
+    that differ, and the largest |difference| of a correlation (b against a)."""
+    change: dict[str, float] = {}
+    moved = 0
+    worst = 0.0
+    for sa, sb in zip(a.studies(), b.studies(), strict=True):
+        for key, ca in sa.relative_change.items():
+            d = np.abs(np.asarray(sb.relative_change[key]) - np.asarray(ca))
+            change[f"{sa.name}.{key}"] = float(np.nanmax(d))
+            for symbol, ra in sa.correlation[key].items():
+                rb = sb.correlation[key][symbol]
+                if math.isnan(ra) and math.isnan(rb):
+                    continue
+                moved += f"{ra:+.3f}" != f"{rb:+.3f}"
+                worst = max(worst, abs(ra - rb))
+    return change, moved, worst
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    base = reference_scenario(duration_s=0.5 if args.quick else 3.0)
+    rtol = float(base.get("integrator.rtol"))
+    configurations = {
+        "exact": base,
+        "exact, rtol/10": base.with_overrides({"integrator.rtol": rtol / 10.0}),
+        "fast": base.with_overrides({"integrator.stepping": "fast"}),
+    }
+    walls: dict[str, list[float]] = {k: [] for k in configurations}
+    ratios: dict[str, list[float]] = {k: [] for k in configurations}
+    last: dict[str, Analysis] = {}
+    for _ in range(args.repeats):
+        for name, scenario in configurations.items():
+            last[name] = run(scenario, args.quick, args.threads)
+            walls[name].append(last[name].wall_time_s)
+        for name in configurations:
+            ratios[name].append(walls["exact"][-1] / walls[name][-1])
+    keys = list(compare(last["exact"], last["exact"])[0])
+    print(
+        f"sensitivity analysis, {len(last['exact'].thruster.design)} + {len(last['exact'].valve.design)} runs "
+        f"(+2 references) of {base.duration_s:g} s, threads={args.threads}, "
+        f"median of {args.repeats}"
+    )
+    print()
+    print(
+        "| configuration | wall | speed-up | "
+        + " | ".join(f"max abs diff of {k}" for k in keys)
+        + " | printed correlations moved | max abs diff of a correlation |"
+    )
+    print("|---|---:|---:|" + "---:|" * len(keys) + "---:|---:|")
+    for name in configurations:
+        change, moved, worst = compare(last["exact"], last[name])
+        print(
+            f"| {name} | {statistics.median(walls[name]):.2f} s | {statistics.median(ratios[name]):.2f}x | "
+            + " | ".join(f"{change[k]:.2e}" for k in keys)
+            + f" | {moved} | {worst:.4f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
