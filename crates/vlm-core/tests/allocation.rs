@@ -430,3 +430,60 @@ fn invalid_inputs_are_named() {
     let a = Allocator::new(&planar, &[1e-3; 4], AllocationMethod::Auto).unwrap();
     assert_eq!(a.method(), AllocationMethod::LeastSquares);
 }
+
+/// The torque columns of `scenarios/eight_thrusters_dispersion_fault.json`: four pairs of
+/// thrusters whose columns are equal (a redundant layout, where the minimum-propellant
+/// thrusts are not unique without a tie-break).
+fn eight_thruster_columns() -> Vec<Vector3<f64>> {
+    let layout = [
+        ([0.025, 0.02, 0.07], [-1.0, 0.0, 0.0]),
+        ([-0.025, -0.02, 0.07], [1.0, 0.0, 0.0]),
+        ([0.02, 0.025, -0.07], [0.0, -1.0, 0.0]),
+        ([-0.02, -0.025, -0.07], [0.0, 1.0, 0.0]),
+        ([0.025, -0.02, -0.07], [-1.0, 0.0, 0.0]),
+        ([-0.025, 0.02, -0.07], [1.0, 0.0, 0.0]),
+        ([-0.02, 0.025, 0.07], [0.0, -1.0, 0.0]),
+        ([0.02, -0.025, 0.07], [0.0, 1.0, 0.0]),
+    ];
+    layout.iter().map(|(d, e)| Vector3::from(*d).cross(&Vector3::from(*e))).collect()
+}
+
+/// Along straight paths of demands, the thrusts change no faster than a Lipschitz bound:
+/// the allocation is a continuous function of the demand even where minimum-propellant
+/// solutions tie (model.md §9b, "Ties"). Without the tie-break the simplex stopped at
+/// whichever optimal vertex its start led to, and the thrusts jumped between twin thrusters
+/// from one demand to the next (a discontinuity the attitude loop turned into chaos).
+#[test]
+fn least_squares_thrusts_are_continuous_in_the_demand_on_a_redundant_layout() {
+    let b = eight_thruster_columns();
+    let max = vec![DEFAULT_MAX_THRUST_N; 8];
+    {
+        let mut alloc = Allocator::new(&b, &max, AllocationMethod::LeastSquares).unwrap();
+        let scale: f64 = b.iter().zip(&max).map(|(c, m)| c.norm() * m).sum();
+        let mut rng = Rng(0x0DDB_A11C_0FFE_E123);
+        let steps = 200;
+        let mut worst: f64 = 0.0;
+        let (mut f, mut g) = (vec![0.0; 8], vec![0.0; 8]);
+        for _ in 0..100 {
+            // Paths inside the reach (0.2 of the summed torques) and beyond it (saturation).
+            let reach = scale * if rng.below(2) == 0 { 0.2 } else { 1.0 };
+            let (m0, m1) = (rng.unit() * reach * rng.uniform(), rng.unit() * reach * rng.uniform());
+            let dm = (m1 - m0).norm() / f64::from(steps);
+            alloc.allocate(&m0, &mut f);
+            for s in 1..=steps {
+                let m = m0 + (m1 - m0) * (f64::from(s) / f64::from(steps));
+                alloc.allocate(&m, &mut g);
+                let df = f.iter().zip(&g).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                // Slope in units of F_max per (summed torque): 1 for a thruster carrying a
+                // demand alone.
+                worst = worst.max((df / DEFAULT_MAX_THRUST_N) / (dm / scale));
+                std::mem::swap(&mut f, &mut g);
+            }
+        }
+        // The slope of a piecewise-linear allocation is that of its bases' inverses: 15.5 at
+        // most over these paths (measured; the limit is a regression limit with a slack of
+        // 3). A jump between twins is a change of O(F_max) in one step of the path: without
+        // the tie-break the largest slope here was 2477.
+        assert!(worst < 50.0, "thrust changes at {worst:.1} times the demand's rate");
+    }
+}

@@ -171,3 +171,24 @@ fn an_unseen_failed_thruster_costs_the_torque_the_allocation_gave_it() {
     // And the slew does not complete unseen (isolated, it does: the test above).
     assert!(s.attitude_responses[1].final_error_deg > 1.0, "{:?}", s.attitude_responses[1]);
 }
+
+/// The eight-thruster fault scenario's totals do not hang on the integrator's round-off:
+/// its redundant layout has tied minimum-propellant allocations, and before the tie-break
+/// (model.md §9b, "Ties") the allocation jumped between them and the total impulse moved by
+/// 1.8 % between rtol 1e-6 and 1e-8. Measured with it: 2.4e-4 (the attitude hold's valve
+/// chatter: which period a valve fires in is chaotic, model.md §10c). Limit 1e-3, a
+/// regression limit with a slack of 4.
+#[test]
+fn the_eight_thruster_fault_scenario_does_not_depend_on_the_tolerance() {
+    let runs: Vec<f64> = [1e-6, 1e-7, 1e-8]
+        .iter()
+        .map(|&rtol| {
+            let mut sc = shipped("eight_thrusters_dispersion_fault");
+            sc.integrator.rtol = rtol;
+            Simulation::new(&sc).unwrap().run(&mut Discard).unwrap().total_impulse_n_s
+        })
+        .collect();
+    let (lo, hi) = runs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    println!("total impulse at rtol 1e-6, 1e-7, 1e-8: {runs:?}, spread {:.2e}", (hi - lo) / hi);
+    assert!((hi - lo) / hi < 1e-3, "total impulse {runs:?}");
+}

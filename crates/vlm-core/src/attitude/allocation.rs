@@ -30,6 +30,21 @@
 //!   2. Among those, the smallest total thrust: `min { Σ F_i : B F = t*, 0 ≤ F ≤ F_max }`
 //!      (a linear programme; minimum propellant, since every thruster has the same specific
 //!      impulse in this model).
+//!
+//!   **Ties.** Where the minimum of stage 2 is not unique — two thrusters with equal torque
+//!   columns and limits, as in a redundant layout, or any edge of the feasible set along
+//!   which the total thrust is constant — the simplex would stop at whichever optimal vertex
+//!   its start (the stage-1 solution, which depends on the demand) led it to, and the thrusts
+//!   would jump between equally good solutions from one demand to the next: a discontinuous
+//!   allocation, which the attitude loop turned into chaos (the eight-thruster fault
+//!   scenario's total impulse moved by 1.8 % between tolerances 1e-6 and 1e-8). The costs
+//!   are therefore perturbed by [`TIE_BREAK`] per thruster index, which makes the optimum
+//!   unique (it is the lexicographic minimum: least total thrust, then the lowest indices;
+//!   Charnes, "Optimality and degeneracy in linear programming", *Econometrica* 20, 1952), and
+//!   a unique optimum of a linear programme is a continuous function of its right-hand side
+//!   (Berge's maximum theorem). Preferring the lower index rather than sharing a demand
+//!   between twins is also what a valve with a minimum impulse bit wants: one pulse of twice
+//!   the impulse rather than two near the crack duty.
 //! - **Auto ([`AllocationMethod::Auto`])**: the closed form where it applies — exactly 4
 //!   thrusters, rank 3 and a strictly positive null vector (the torque columns positively span
 //!   R³) — because there it is exact, cheap and what the paper does; otherwise least squares.
@@ -96,6 +111,13 @@ use thiserror::Error;
 
 /// Largest number of thrusters an [`Allocator`] accepts.
 pub const MAX_THRUSTERS: usize = 16;
+
+/// The relative cost perturbation per thruster index of the minimum-propellant stage (the
+/// module docs, "Ties"): thruster `v`'s cost is `F_max,v (1 + TIE_BREAK v)`. The total thrust
+/// is then within `TIE_BREAK (n - 1)` (1.5e-9 for 16 thrusters) of the minimum, far below
+/// the physics' accuracy; the perturbation of the reduced costs it makes, at least
+/// `TIE_BREAK` of the costs, is 100 times the simplex's optimality tolerance (1e-12).
+pub const TIE_BREAK: f64 = 1e-10;
 
 /// How torque demands become thrusts (see the [module docs](self)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
@@ -501,6 +523,9 @@ impl LeastSquaresData {
         for v in 0..k {
             a[v] /= torque_scale;
             cost[v] /= cost_scale;
+            // Ties between minimum-propellant solutions go to the lower thruster index (the
+            // module docs, "Ties").
+            cost[v] *= 1.0 + TIE_BREAK * v as f64;
         }
         // Orthonormal basis of range(B): left singular vectors of the scaled columns with
         // singular values above RANGE_RANK_TOL of the largest (an SVD of the 3 x k matrix, not
