@@ -29,6 +29,20 @@ import vlm
 TANK_PA = 5e5
 
 
+def median_sweep_times(sc: vlm.Scenario, overrides: dict[str, np.ndarray], repeats: int) -> dict[int, float]:
+    """Median wall time of ``vlm.sweep`` over ``repeats``, for 1 and 2 threads."""
+    medians = {}
+    for threads in (1, 2):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            r = vlm.sweep(sc, overrides, threads=threads)
+            times.append(time.perf_counter() - t0)
+            assert all(e == "" for e in r["error"])
+        medians[threads] = statistics.median(times)
+    return medians
+
+
 def sweep_bench(runs: int, repeats: int) -> None:
     sc = vlm.Scenario.paper().with_overrides(
         {
@@ -36,16 +50,8 @@ def sweep_bench(runs: int, repeats: int) -> None:
             "commands": [{"kind": "thrust", "at_s": 0.0, "thrust_n": [0.5e-3, 0.0, 0.0, 0.0]}],
         }
     )
-    overrides = {"thruster.alpha1": np.linspace(0.046, 0.05, runs)}
-    medians = {}
+    medians = median_sweep_times(sc, {"thruster.alpha1": np.linspace(0.046, 0.05, runs)}, repeats)
     for threads in (1, 2):
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            r = vlm.sweep(sc, overrides, threads=threads)
-            times.append(time.perf_counter() - t0)
-            assert all(e == "" for e in r["error"])
-        medians[threads] = statistics.median(times)
         print(f"| sweep, {runs} runs of 0.5 s, threads = {threads} | {medians[threads]:.3f} s | "
               f"{runs / medians[threads]:.0f} runs/s |")
     print(f"| sweep speed-up, 2 threads over 1 | {medians[1] / medians[2]:.2f}x | |")
@@ -53,16 +59,8 @@ def sweep_bench(runs: int, repeats: int) -> None:
 
 def fast_sweep_bench(variants: int, duration_s: float, repeats: int) -> None:
     sc = vlm.Scenario.paper().with_overrides({"duration_s": duration_s, "integrator.stepping": "fast"})
-    overrides = {"thruster.alpha1": np.linspace(0.046, 0.05, variants)}
-    medians = {}
+    medians = median_sweep_times(sc, {"thruster.alpha1": np.linspace(0.046, 0.05, variants)}, repeats)
     for threads in (1, 2):
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            r = vlm.sweep(sc, overrides, threads=threads)
-            times.append(time.perf_counter() - t0)
-            assert all(e == "" for e in r["error"])
-        medians[threads] = statistics.median(times)
         print(f"| fast-stepping sweep, {variants} paper runs of {duration_s:g} s, threads = {threads} "
               f"| {medians[threads]:.3f} s | |")
     print(f"| fast-stepping sweep speed-up, 2 threads over 1 | {medians[1] / medians[2]:.2f}x | |")
