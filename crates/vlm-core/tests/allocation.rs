@@ -431,6 +431,28 @@ fn invalid_inputs_are_named() {
     assert_eq!(a.method(), AllocationMethod::LeastSquares);
 }
 
+/// Torque scales outside the allocator's range are an error, not a hang: a subnormal thrust
+/// limit (the fuzzer's `attitude_control.max_thrust_n = 7.3e-311`) made the columns' norms
+/// underflow to zero, the scaled columns infinite and nalgebra's SVD loop for ever; a huge
+/// one overflowed them to infinity and the scaled columns to zero (no torque at all, silently).
+#[test]
+fn torque_scales_outside_the_range_are_errors_not_hangs() {
+    let paper = columns(&ThrusterGeometry::default());
+    for (limit, method) in [
+        (7.279_291_242_816_3e-311, AllocationMethod::Auto),
+        (1e-200, AllocationMethod::LeastSquares),
+        (1e300, AllocationMethod::Auto),
+    ] {
+        let e = Allocator::new(&paper, &[limit; 4], method).unwrap_err();
+        assert!(matches!(e, AllocationError::TorqueScale { .. }), "{limit:e}: {e}");
+        assert!(e.to_string().contains("max_thrust_n"), "{e}");
+    }
+    // The ends of a CubeSat's range and zero limits (no thruster acts) are fine.
+    for limit in [1e-9, 10.0, 0.0] {
+        Allocator::new(&paper, &[limit; 4], AllocationMethod::LeastSquares).unwrap();
+    }
+}
+
 /// The torque columns of `scenarios/eight_thrusters_dispersion_fault.json`: four pairs of
 /// thrusters whose columns are equal (a redundant layout, where the minimum-propellant
 /// thrusts are not unique without a tie-break).

@@ -192,3 +192,14 @@ fn the_eight_thruster_fault_scenario_does_not_depend_on_the_tolerance() {
     println!("total impulse at rtol 1e-6, 1e-7, 1e-8: {runs:?}, spread {:.2e}", (hi - lo) / hi);
     assert!((hi - lo) / hi < 1e-3, "total impulse {runs:?}");
 }
+
+/// A thrust limit whose torques the allocator cannot compute with is a scenario error that
+/// names the field (it hung the validation before; model.md §9b, "Range").
+#[test]
+fn a_thrust_limit_out_of_the_allocators_range_names_the_field() {
+    for limit in ["7.2792912428163e-311", "1e300"] {
+        let text = format!(r#"{{"attitude_control": {{"max_thrust_n": {limit}}}}}"#);
+        let e = Scenario::from_json(&text).unwrap_err().to_string();
+        assert!(e.contains("attitude_control.max_thrust_n") && e.contains("N m"), "{limit}: {e}");
+    }
+}

@@ -119,6 +119,18 @@ pub const MAX_THRUSTERS: usize = 16;
 /// `TIE_BREAK` of the costs, is 100 times the simplex's optimality tolerance (1e-12).
 pub const TIE_BREAK: f64 = 1e-10;
 
+/// The range of the largest torque one thruster can make, `max_i |d_i × e_i| F_max,i` (N m),
+/// in which the least-squares stage computes: its scaled columns' norms square to within
+/// 1e-300 to 1e300 (no underflow to zero, which divided by it gave infinite columns and an
+/// SVD that never converged, a hang the fuzzer found; no overflow). A CubeSat's is some
+/// 1e-8 to 1 N m.
+pub const TORQUE_SCALE_RANGE_N_M: (f64, f64) = (1e-150, 1e150);
+
+/// The most iterations of the SVD of the scaled torque columns (3 × n, n ≤ 16; it
+/// converges in a few tens): beyond it the allocator reports [`AllocationError::TorqueScale`]
+/// rather than iterate on (nalgebra's `svd` has no limit).
+const SVD_MAX_ITERATIONS: usize = 10_000;
+
 /// How torque demands become thrusts (see the [module docs](self)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -174,6 +186,21 @@ pub enum AllocationError {
         index: usize,
         /// The limit, N.
         value: f64,
+    },
+    /// The torques the thrusters can make are outside the range the least-squares stage
+    /// computes in: its column scale `max_i |b_i| F_max,i` is below [`TORQUE_SCALE_RANGE_N_M`]`.0`
+    /// or above `.1` (squares of the columns would underflow or overflow), or the columns'
+    /// singular value decomposition did not converge.
+    #[error(
+        "the largest torque a thruster can make, |d x e| F_max = {scale:e} N m, is outside \
+         {:e} to {:e} N m, the range the allocator computes in: check the thruster positions \
+         and max_thrust_n",
+        TORQUE_SCALE_RANGE_N_M.0,
+        TORQUE_SCALE_RANGE_N_M.1
+    )]
+    TorqueScale {
+        /// The largest `|b_i| F_max,i`, N m.
+        scale: f64,
     },
     /// `MinimumThrust` asked for a layout that is not 4 thrusters.
     #[error("minimum-thrust allocation needs exactly 4 thrusters, got {0} (use least_squares)")]
@@ -273,8 +300,9 @@ impl Allocator {
     ///
     /// # Errors
     /// [`AllocationError`] for a count outside `1..=MAX_THRUSTERS`, mismatched lengths, a
-    /// non-finite column, an invalid limit, or `MinimumThrust` on a layout that is not 4
-    /// thrusters of rank 3.
+    /// non-finite column, an invalid limit, a torque scale outside
+    /// [`TORQUE_SCALE_RANGE_N_M`], or `MinimumThrust` on a layout that is not 4 thrusters of
+    /// rank 3.
     pub fn new(
         columns: &[Vector3<f64>],
         max_thrust_n: &[f64],
@@ -341,7 +369,7 @@ impl Allocator {
             columns: cols,
             max_thrust_n: max,
             closed,
-            ls: LeastSquaresData::new(&cols[..n], &max[..n]),
+            ls: LeastSquaresData::new(&cols[..n], &max[..n])?,
             last_iterations: 0,
         })
     }
@@ -505,7 +533,7 @@ impl SmallQr {
 }
 
 impl LeastSquaresData {
-    fn new(columns: &[Vector3<f64>], max_thrust_n: &[f64]) -> Self {
+    fn new(columns: &[Vector3<f64>], max_thrust_n: &[f64]) -> Result<Self, AllocationError> {
         let mut index = [0; MAX_THRUSTERS];
         let mut a = [Vector3::zeros(); MAX_THRUSTERS];
         let mut cost = [0.0; MAX_THRUSTERS];
@@ -517,6 +545,12 @@ impl LeastSquaresData {
                 cost[k] = m;
                 k += 1;
             }
+        }
+        // The range check on `|b_i| F_max,i` (which does not underflow where the norm of the
+        // product would), before the norms of the products are taken.
+        let reach = (0..k).map(|v| columns[index[v]].norm() * max_thrust_n[index[v]]).fold(0.0, f64::max);
+        if k > 0 && !(TORQUE_SCALE_RANGE_N_M.0..=TORQUE_SCALE_RANGE_N_M.1).contains(&reach) {
+            return Err(AllocationError::TorqueScale { scale: reach });
         }
         let torque_scale = a[..k].iter().map(Vector3::norm).fold(0.0, f64::max);
         let cost_scale = cost[..k].iter().copied().fold(0.0, f64::max);
@@ -534,7 +568,10 @@ impl LeastSquaresData {
         let mut range_basis = Matrix3::zeros();
         let mut rank = 0;
         if k > 0 {
-            let svd = DMatrix::from_fn(3, k, |r, c| a[c][r]).svd(true, false);
+            // nalgebra's `svd` is this with no iteration limit (same eps), bit for bit.
+            let svd = DMatrix::from_fn(3, k, |r, c| a[c][r])
+                .try_svd(true, false, f64::EPSILON, SVD_MAX_ITERATIONS)
+                .ok_or(AllocationError::TorqueScale { scale: reach })?;
             let u = svd.u.expect("requested");
             let smax = svd.singular_values.max();
             for (e, &sv) in svd.singular_values.iter().enumerate() {
@@ -546,7 +583,15 @@ impl LeastSquaresData {
                 }
             }
         }
-        Self { k, index, a, cost, torque_scale: if k > 0 { torque_scale } else { 1.0 }, range_basis, rank }
+        Ok(Self {
+            k,
+            index,
+            a,
+            cost,
+            torque_scale: if k > 0 { torque_scale } else { 1.0 },
+            range_basis,
+            rank,
+        })
     }
 
     /// Stage 1 then stage 2 for `torque_ref` (N m, finite); `x` gets the scaled thrusts of the

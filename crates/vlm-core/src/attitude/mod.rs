@@ -33,7 +33,10 @@ pub mod rigid_body;
 mod serde_na;
 pub mod thrusters;
 
-pub use allocation::{AllocationError, AllocationMethod, AllocationOutcome, Allocator, MAX_THRUSTERS};
+pub use allocation::{
+    AllocationError, AllocationMethod, AllocationOutcome, Allocator, MAX_THRUSTERS, TIE_BREAK,
+    TORQUE_SCALE_RANGE_N_M,
+};
 pub use pd::AttitudePd;
 pub use quaternion::EulerZyx;
 pub use rigid_body::{

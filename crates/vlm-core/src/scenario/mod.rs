@@ -19,7 +19,9 @@ pub use layout::{
     resolve, rewrite_geometry,
 };
 
-use crate::attitude::{AllocationMethod, Allocator, AttitudeError, AttitudePd, RigidBodyParams};
+use crate::attitude::{
+    AllocationError, AllocationMethod, Allocator, AttitudeError, AttitudePd, RigidBodyParams,
+};
 use crate::control::{HeaterDrive, ThrustPiParams};
 use crate::faults::Fault;
 use crate::integrators::rk4;
@@ -302,12 +304,17 @@ impl Scenario {
         } else {
             self.attitude_control.allocation
         };
-        Allocator::new(&columns, &limits, method).map_err(|e| {
-            ParameterError::new(
+        Allocator::new(&columns, &limits, method).map_err(|e| match e {
+            AllocationError::TorqueScale { .. } => ParameterError::new(
+                "attitude_control.max_thrust_n",
+                format!("{:e}", self.attitude_control.max_thrust_n),
+                format!("limits whose torques the allocator can compute with ({e})"),
+            ),
+            e => ParameterError::new(
                 "attitude_control.allocation",
                 format!("{:?}", self.attitude_control.allocation).to_lowercase(),
                 format!("a method that suits the layout ({e})"),
-            )
+            ),
         })
     }
 }
