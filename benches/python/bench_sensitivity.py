@@ -12,6 +12,12 @@ in each repetition, so that the load of a shared machine falls on all alike:
 3. ``fast``: fast stepping (``integrator.stepping = "fast"``, docs/model.md §10c) at the
    scenario's tolerance.
 
+It then prints how finely the exact analysis's outputs are resolved, which is what "at
+unchanged printed correlations" asks of any other configuration: per output, the median
+gap between neighbouring values of the relative change, the number of distinct values, and
+in how many of 20 draws relative noise of 1e-8, 1e-7 and 1e-6 on the outputs moves a
+printed correlation (numpy's generator, seed 1).
+
 For each it prints, as Markdown rows: the wall time of both studies (median over the
 repetitions), the speed-up against ``exact`` (median of the per-repetition ratios), the
 largest difference from ``exact`` of each output's relative change from its reference (the
@@ -42,6 +48,7 @@ from vlm.sensitivity import (
     VALVE_OUTPUTS,
     VALVE_PARAMETERS,
     Study,
+    rank_correlation,
     reference_scenario,
     run_study,
 )
@@ -93,6 +100,31 @@ def compare(a: Analysis, b: Analysis) -> tuple[dict[str, float], int, float]:
     return change, moved, worst
 
 
+def resolution(a: Analysis, draws: int = 20) -> None:
+    """How finely the outputs of ``a`` are resolved (see the module docs)."""
+    rng = np.random.default_rng(1)
+    print()
+    print("| output | median gap of neighbouring changes | distinct values | draws moved at 1e-8 / 1e-7 / 1e-6 noise |")
+    print("|---|---:|---:|---:|")
+    for study in a.studies():
+        ok = np.array([not e for e in study.errors], dtype=bool)
+        for key, change in study.relative_change.items():
+            c = np.asarray(change)[ok]
+            printed = {p.symbol: f"{study.correlation[key][p.symbol]:+.3f}" for p in study.parameters}
+            moved = []
+            for sigma in (1e-8, 1e-7, 1e-6):
+                count = 0
+                for _ in range(draws):
+                    noisy = c + sigma * rng.standard_normal(c.size) * (1.0 + c)
+                    count += any(
+                        f"{rank_correlation(study.design[ok, j], noisy):+.3f}" != printed[p.symbol]
+                        for j, p in enumerate(study.parameters)
+                    )
+                moved.append(f"{count}/{draws}")
+            gap = float(np.median(np.diff(np.sort(c)))) if c.size > 1 else math.nan
+            print(f"| {study.name}.{key} | {gap:.1e} | {np.unique(c).size} of {c.size} | {' / '.join(moved)} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=1)
@@ -135,6 +167,7 @@ def main() -> None:
             + " | ".join(f"{change[k]:.2e}" for k in keys)
             + f" | {moved} | {worst:.4f} |"
         )
+    resolution(last["exact"], draws=2 if args.quick else 20)
 
 
 if __name__ == "__main__":
