@@ -175,9 +175,9 @@ fn an_unseen_failed_thruster_costs_the_torque_the_allocation_gave_it() {
 /// The eight-thruster fault scenario's totals do not hang on the integrator's round-off:
 /// its redundant layout has tied minimum-propellant allocations, and before the tie-break
 /// (model.md §9b, "Ties") the allocation jumped between them and the total impulse moved by
-/// 1.8 % between rtol 1e-6 and 1e-8. Measured with it: 2.4e-4 (the attitude hold's valve
-/// chatter: which period a valve fires in is chaotic, model.md §10c). Limit 1e-3, a
-/// regression limit with a slack of 4.
+/// 1.8 % between rtol 1e-6 and 1e-8. Measured with it: 2.4e-4 (not traced; likely the
+/// attitude hold's valve chatter, model.md §9b). Limit 1e-3, a regression limit with a
+/// slack of 4.
 #[test]
 fn the_eight_thruster_fault_scenario_does_not_depend_on_the_tolerance() {
     let runs: Vec<f64> = [1e-6, 1e-7, 1e-8]
