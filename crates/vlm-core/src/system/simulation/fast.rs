@@ -432,18 +432,14 @@ where
         if w.stale && refit_may_help {
             self.refresh(c, r);
         }
-        let w = &self.windows[c][r];
-        let found =
-            w.fit.as_ref().and_then(|fit| Self::query(fit, x, leverage)).map(|(inc, h)| (inc, w.mode, h));
-        if found.is_none() && w.unfitted > 0 && refit_may_help {
+        let lookup = |w: &Window<C>| {
+            w.fit.as_ref().and_then(|fit| Self::query(fit, x, leverage)).map(|(inc, h)| (inc, w.mode, h))
+        };
+        let found = lookup(&self.windows[c][r]);
+        if found.is_none() && self.windows[c][r].unfitted > 0 && refit_may_help {
             // The fit leaves out the newest periods: fitted with them, it may cover `x`.
             self.refresh(c, r);
-            let w = &self.windows[c][r];
-            return w
-                .fit
-                .as_ref()
-                .and_then(|fit| Self::query(fit, x, leverage))
-                .map(|(inc, h)| (inc, w.mode, h));
+            return lookup(&self.windows[c][r]);
         }
         found
     }
