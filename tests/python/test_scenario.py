@@ -27,6 +27,17 @@ def test_paper_scenario_matches_the_paper() -> None:
     assert sc.get("thruster.throat_area_m2") == 2e-9
 
 
+def test_the_shipped_scenario_files_are_built_in() -> None:
+    root = Path(__file__).resolve().parents[2] / "scenarios"
+    names = Scenario.builtin_names()
+    assert names == sorted(p.stem for p in root.glob("*.json"))
+    for name in names:
+        assert Scenario.builtin(name) == Scenario.from_file(root / f"{name}.json"), name
+    assert Scenario.builtin("paper") == Scenario.paper()
+    with pytest.raises(ValueError, match=r"name = 'nope': not a built-in scenario; the built-in scenarios are .*paper_energy"):
+        Scenario.builtin("nope")
+
+
 def test_json_round_trip() -> None:
     sc = Scenario.paper()
     text = sc.to_json()

@@ -9,7 +9,6 @@
 
 use std::io;
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use thiserror::Error;
 use vlm_core::validate::ParameterError;
@@ -145,9 +144,4 @@ impl CliError {
             Self::Interrupted { .. } => EXIT_INTERRUPTED,
         }
     }
-}
-
-/// `ExitCode` from a numeric code.
-pub fn exit_code(code: u8) -> ExitCode {
-    ExitCode::from(code)
 }

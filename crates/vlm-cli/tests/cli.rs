@@ -333,6 +333,35 @@ fn shipped_scenarios_are_valid() {
     assert_eq!(printed, shipped);
 }
 
+/// `vlm scenario NAME` prints every built-in scenario in full: the file's scenario with every
+/// field filled in (it parses back to the same scenario as the file), and an unknown name is
+/// a usage error that lists the names.
+#[test]
+fn every_shipped_scenario_is_built_in() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = temp_dir("builtin");
+    for name in ["single_thruster_step", "paper_energy", "eight_thrusters_dispersion_fault"] {
+        let printed = stdout(&vlm(&["scenario", name], &root));
+        let file = fs::read_to_string(root.join(format!("scenarios/{name}.json"))).unwrap();
+        let from_file = vlm_core::scenario::Scenario::from_json(&file).unwrap();
+        assert_eq!(vlm_core::scenario::Scenario::from_json(&printed).unwrap(), from_file, "{name}");
+        assert_eq!(printed, format!("{}\n", from_file.to_json()), "{name}");
+        // And it runs as written (shortened).
+        let mut v: serde_json::Value = serde_json::from_str(&printed).unwrap();
+        v["duration_s"] = 0.05.into();
+        fs::write(dir.join("s.json"), v.to_string()).unwrap();
+        let o = vlm(&["run", "s.json", "--no-log", "--quiet"], &dir);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+    }
+    let o = vlm(&["scenario", "nope"], &root);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("nope") && err.contains("paper_energy") && err.contains("single_thruster_step"),
+        "{err}"
+    );
+}
+
 /// Every shipped layout runs from the CLI, with one thruster and valve topic per thruster
 /// and each thruster's frame on /tf.
 #[test]

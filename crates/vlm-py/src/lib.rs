@@ -10,12 +10,14 @@
 //!   `ScenarioError(VlmError)`, `SimulationError(VlmError)` ([`errors`]); `Scenario` and its
 //!   dotted-path overrides ([`scenario`]); `simulate` and `Run` ([`run`], with the signal
 //!   naming of [`flatten`]); `sweep` ([`sweep`], on rayon); `ChannelModel` ([`channel`]);
-//!   `PeriodMap` and `attitude_matrices` ([`period_map`], for `vlm.linearize`).
+//!   `PeriodMap` and `attitude_matrices` ([`period_map`], for `vlm.linearize`); `_cli_main`,
+//!   the `vlm` command for the console script ([`cli`]).
 //!   Long runs go through [`interrupt`], which keeps Ctrl-C working with the GIL released.
 //! - `vlm._vlm.saturation`: the Antoine equation (11) and its linearisation (12)-(14),
 //!   (20)-(22), vectorised over numpy float64 arrays ([`saturation`]).
 
 mod channel;
+mod cli;
 mod datasheet;
 mod energy;
 mod errors;
@@ -51,6 +53,7 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(energy::nozzle, m)?)?;
     m.add_function(wrap_pyfunction!(period_map::attitude_matrices, m)?)?;
     m.add_function(wrap_pyfunction!(datasheet::characterize_json, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::_cli_main, m)?)?;
 
     // The full dotted name makes `__name__` right, and `add_submodule` binds it as
     // `saturation`. A submodule of an extension module is no package: registering it in

@@ -19,11 +19,13 @@
 
 use std::path::PathBuf;
 
-use pyo3::exceptions::{PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyPermissionError, PyTypeError};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyPermissionError, PyTypeError, PyValueError,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyMapping, PyString, PyTuple};
 use serde_json::Value;
-use vlm_core::scenario::Scenario;
+use vlm_core::scenario::{Scenario, builtin};
 use vlm_core::thruster::ThrusterParams;
 
 use crate::errors::RunError;
@@ -217,6 +219,28 @@ impl PyScenario {
     #[staticmethod]
     fn paper() -> Self {
         Self { inner: Scenario::paper() }
+    }
+
+    /// A scenario shipped with vlm (the repository's `scenarios/<name>.json`, built into the
+    /// module): `Scenario.builtin("paper_energy")`. `Scenario.builtin_names()` lists them;
+    /// another name raises `ValueError` listing them.
+    #[staticmethod]
+    fn builtin(name: &str) -> PyResult<Self> {
+        match Scenario::builtin(name) {
+            Some(parsed) => {
+                Ok(Self { inner: parsed.map_err(|e| RunError::Scenario(format!("{name}: {e}")))? })
+            }
+            None => Err(PyValueError::new_err(format!(
+                "name = {name:?}: not a built-in scenario; the built-in scenarios are {}",
+                builtin::names().collect::<Vec<_>>().join(", ")
+            ))),
+        }
+    }
+
+    /// The names of the built-in scenarios (see `builtin`), in alphabetical order.
+    #[staticmethod]
+    fn builtin_names() -> Vec<&'static str> {
+        builtin::names().collect()
     }
 
     /// Parses and validates a scenario document; fields left out take the paper's values.

@@ -28,6 +28,7 @@ __all__ = [
     "nozzle",
     "attitude_matrices",
     "characterize_json",
+    "_cli_main",
     "saturation",
 ]
 
@@ -48,6 +49,10 @@ class SimulationError(VlmError):
 class Scenario:
     @staticmethod
     def paper() -> Scenario: ...
+    @staticmethod
+    def builtin(name: str) -> Scenario: ...
+    @staticmethod
+    def builtin_names() -> list[str]: ...
     @staticmethod
     def from_json(text: str) -> Scenario: ...
     @staticmethod
@@ -212,3 +217,4 @@ def characterize_json(
     duties: Sequence[float] | None = None,
     rtol: float | None = None,
 ) -> str: ...
+def _cli_main(argv: Sequence[str]) -> int: ...
