@@ -717,7 +717,7 @@ def coupled_reference(v: Values, runs: Runs) -> None:
 
 
 def measured_data(v: Values) -> None:
-    """Section 9: the model against the measured chips of data/measured_chips.json."""
+    """Section 9: the model against the measured chips shipped with the package (vlm/data/measured_chips.json)."""
     import vlm.measured
 
     rows = vlm.measured.compare()

@@ -33,7 +33,16 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
   (the period map of :class:`PeriodMap`, discrete) or the attitude (continuous).
 - :func:`characterize`: the thruster datasheet (impulse bit against on-time, minimum
   impulse bit, delays, rise and fall times, steady thrust and Isp against duty) as numpy
-  tables (:class:`Datasheet`); :mod:`vlm.basilisk` exports it as a Basilisk thruster.
+  tables (:class:`Datasheet`); :mod:`vlm.basilisk` exports it as a Basilisk thruster
+  (Basilisk itself is imported only when a function of it needs Basilisk).
+
+Installed from the registry as ``pip install vlm-propulsion`` (the name ``vlm`` there is an
+unrelated project); the import name is ``vlm``. The package's optional extras (``dask``,
+``parquet``, ``progress``, ``pandas``, ``scipy``, ``control``, ``plot``, ``basilisk``,
+``salib``) are named by the ImportError of the function that needs one. The ``vlm`` command
+comes with the package (``vlm --help``, or ``python -m vlm``).
+- :mod:`vlm.measured`: the model against measured chips (the shipped TU Delft chips, or
+  your own file or records).
 - :mod:`vlm.saturation`: the Antoine equation (11) and its linearisation.
 - :mod:`vlm.sensitivity`: the paper's sensitivity analysis (Table II);
   ``python -m vlm.sensitivity``.
@@ -50,7 +59,7 @@ dtype or shape) raise the built-in :class:`ValueError` or :class:`TypeError`; Ct
 during a run or a sweep raises :class:`KeyboardInterrupt`.
 """
 
-from vlm import saturation, sensitivity
+from vlm import basilisk, measured, saturation, sensitivity
 from vlm.datasheet import Datasheet, characterize
 from vlm._vlm import (
     ChannelModel,
@@ -79,7 +88,9 @@ __all__ = [
     "SimulationError",
     "VlmError",
     "__version__",
+    "basilisk",
     "linearize",
+    "measured",
     "characterize",
     "nozzle",
     "required_heater_power",

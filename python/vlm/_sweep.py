@@ -48,6 +48,7 @@ import numpy as np
 import numpy.typing as npt
 
 import vlm._vlm as _ext
+from vlm._extras import require
 from vlm._vlm import Scenario, __version__
 
 # The extension's sweep, which every chunk runs (a module attribute: the tests wrap it in the
@@ -67,14 +68,6 @@ DEFAULT_CHUNK_SIZE = 64
 INPUT_PREFIX = "input."
 
 
-def _optional(module: str, extra: str, what: str) -> Any:
-    """Imports an optional dependency, or raises ImportError naming the extra to install."""
-    try:
-        return importlib.import_module(module)
-    except ImportError as e:
-        raise ImportError(f"{what} needs {module.split('.')[0]}: pip install 'vlm[{extra}]'") from e
-
-
 # ---- progress ---------------------------------------------------------------------------
 
 
@@ -82,7 +75,7 @@ class _Bar:
     """A tqdm bar over the runs: done / total, the failures, the rate and the time left."""
 
     def __init__(self, total: int, *, auto: bool) -> None:
-        tqdm: Any = _optional("tqdm", "progress", "vlm.sweep(progress=True)").tqdm
+        tqdm: Any = require("tqdm", "progress", "vlm.sweep(progress=True)").tqdm
         # Auto: tqdm's own test for a terminal (disable=None: off when stderr is not a
         # TTY), and nothing for sweeps done within a second.
         self.bar: Any = tqdm(
@@ -228,7 +221,7 @@ class _Store:
     """The Parquet dataset of one sweep (see the module's docstring for the layout)."""
 
     def __init__(self, path: str | os.PathLike[str], manifest: dict[str, Any]) -> None:
-        self.pa: Any = _optional("pyarrow", "parquet", "vlm.sweep(store=...)")
+        self.pa: Any = require("pyarrow", "parquet", "vlm.sweep(store=...)")
         self.pq: Any = importlib.import_module("pyarrow.parquet")
         self.dir = Path(path)
         self.manifest = manifest
@@ -356,7 +349,7 @@ def _dask_chunks(
     window_start_s: float | None,
 ) -> Generator[tuple[int, Result], None, None]:
     """The missing chunks on the cluster, as they complete; cancelled if the caller stops."""
-    distributed: Any = _optional("distributed", "dask", "vlm.sweep(client=...)")
+    distributed: Any = require("distributed", "dask", "vlm.sweep(client=...)")
     tag = uuid.uuid4().hex[:12]
     futures: dict[Any, int] = {}
     for k, lo, hi in todo:

@@ -23,8 +23,9 @@
 :func:`write` / :func:`read` store it as JSON; :func:`thruster_config` builds a Basilisk
 ``THRSimConfig`` from it at a tank pressure: ``MaxThrust``, ``steadyIsp`` and
 ``MinOnTime`` interpolated linearly between the two nearest tabulated pressures, the ramps
-of the nearest one. Basilisk is imported only there (``pip install bsk``, or the
-``basilisk`` extra of vlm).
+of the nearest one. Basilisk is imported only there and in :func:`pulse_impulses`, when they
+are called (the ``basilisk`` extra: ``pip install 'vlm-propulsion[basilisk]'``, or ``pip
+install bsk``), so that ``import vlm`` stays light.
 
 Limits of the mapping (docs/validation.md §12): the off-ramp is calibrated on single pulses
 from rest, so pulses that follow each other closer than a tail-off are approximate; and the
@@ -41,6 +42,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from vlm._extras import require
 from vlm.datasheet import Datasheet
 
 __all__ = ["FORMAT", "export", "pulse_impulses", "read", "thruster_config", "write"]
@@ -203,13 +205,10 @@ def thruster_config(
 ) -> Any:
     """A Basilisk ``THRSimConfig`` of the export ``doc`` at ``tank_pressure_pa`` (default:
     the highest tabulated), at ``position_m`` firing along ``direction`` (body frame; the
-    force on the body). Needs Basilisk (``pip install bsk``)."""
-    try:
-        from Basilisk.simulation import thrusterDynamicEffector
-    except ImportError as e:  # pragma: no cover - the test venv has it
-        raise ImportError(
-            "vlm.basilisk.thruster_config needs Basilisk: pip install bsk (or vlm[basilisk])"
-        ) from e
+    force on the body). Needs Basilisk (the ``basilisk`` extra)."""
+    thrusterDynamicEffector: Any = require(
+        "Basilisk.simulation.thrusterDynamicEffector", "basilisk", "vlm.basilisk.thruster_config"
+    )
     f_max, isp, t_min, entry = _interpolated(doc, tank_pressure_pa)
     cfg = thrusterDynamicEffector.THRSimConfig()
     cfg.thrLoc_B = [float(x) for x in position_m]
@@ -249,7 +248,7 @@ def pulse_impulses(
     Each command is written at a task step; the next pulse starts ``gap_s`` later (default:
     the longer of the on-time plus the off-ramp's length, plus one step).
     """
-    from Basilisk.architecture import messaging
+    messaging: Any = require("Basilisk.architecture.messaging", "basilisk", "vlm.basilisk.pulse_impulses")
     from Basilisk.simulation import spacecraft, thrusterDynamicEffector
     from Basilisk.utilities import SimulationBaseClass, macros
 

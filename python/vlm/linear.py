@@ -26,7 +26,6 @@ dependency ``control``), ``LinearModel.to_scipy()`` a ``scipy.signal`` ``StateSp
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -34,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from vlm._extras import require
 from vlm._vlm import PeriodMap, Scenario, SimulationError, attitude_matrices
 
 __all__ = ["LinearModel", "linearize", "CHANNEL_INPUTS", "CHANNEL_OUTPUTS"]
@@ -150,10 +150,7 @@ class LinearModel:
 
     def to_scipy(self) -> Any:
         """A ``scipy.signal.StateSpace`` (with ``dt`` for a discrete model: a ``dlti``)."""
-        try:
-            signal: Any = importlib.import_module("scipy.signal")
-        except ImportError as e:
-            raise ImportError("LinearModel.to_scipy needs scipy: pip install 'vlm[scipy]'") from e
+        signal: Any = require("scipy.signal", "scipy", "LinearModel.to_scipy")
         if self.dt is None:
             return signal.StateSpace(self.A, self.B, self.C, self.D)
         return signal.StateSpace(self.A, self.B, self.C, self.D, dt=self.dt)
@@ -163,12 +160,7 @@ class LinearModel:
         time ``dt``, or continuous). python-control reserves ``.`` in signal names (for
         subsystems): each ``.`` of a name is ``_`` there (``valve.position_m`` ->
         ``valve_position_m``)."""
-        try:
-            control: Any = importlib.import_module("control")
-        except ImportError as e:
-            raise ImportError(
-                "LinearModel.to_control needs python-control: pip install 'vlm[control]'"
-            ) from e
+        control: Any = require("control", "control", "LinearModel.to_control")
         dt: float = 0.0 if self.dt is None else self.dt
         return control.ss(
             self.A,

@@ -375,5 +375,5 @@ def test_a_missing_optional_dependency_names_the_extra(monkeypatch: pytest.Monke
     for module, kwargs, extra in cases:
         with monkeypatch.context() as m:
             m.setitem(sys.modules, module, None)  # import raises ImportError
-            with pytest.raises(ImportError, match=rf"pip install 'vlm\[{extra}\]'"):
+            with pytest.raises(ImportError, match=rf"pip install 'vlm-propulsion\[{extra}\]'"):
                 vlm.sweep(scenario(), {"valve.turns": [1000.0]}, **kwargs)

@@ -63,8 +63,6 @@ def test_the_energy_figure_script_writes_its_png(tmp_path: Path, monkeypatch: py
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     # A short run keeps the test quick; the figure in docs/ is the 180 s one.
-    full = mod.runs
-    monkeypatch.setattr(mod, "runs", lambda duration_s=180.0: full(3.0))
     png = tmp_path / "e.png"
-    mod.main(["--out", str(png)])
+    mod.main(["--out", str(png), "--duration", "3"])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

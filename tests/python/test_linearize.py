@@ -260,7 +260,7 @@ def test_a_missing_python_control_says_what_to_install(model: LinearModel, monke
         return real(name, package)
 
     monkeypatch.setattr(importlib, "import_module", fake)
-    with pytest.raises(ImportError, match=r"vlm\[control\]"):
+    with pytest.raises(ImportError, match=r"vlm-propulsion\[control\]"):
         model.to_control()
 
 

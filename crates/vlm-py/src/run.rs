@@ -4,7 +4,7 @@ use std::ffi::CString;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use numpy::{PyArray1, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyImportError, PyUserWarning, PyValueError};
+use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use serde_json::Value;
@@ -160,13 +160,11 @@ impl PyRun {
     }
 
     /// The signals as a `pandas.DataFrame` indexed by time (index name `t_s`). Needs pandas
-    /// (`pip install 'vlm[pandas]'`); raises `ImportError` without it.
+    /// (the `pandas` extra); raises `ImportError` naming the extra without it (the message of
+    /// `vlm._extras.require`, the one home of the extras' messages).
     fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let pandas = py.import("pandas").map_err(|e| {
-            let err = PyImportError::new_err("Run.to_pandas() needs pandas: pip install 'vlm[pandas]'");
-            err.set_cause(py, Some(e));
-            err
-        })?;
+        let pandas =
+            py.import("vlm._extras")?.getattr("require")?.call1(("pandas", "pandas", "Run.to_pandas()"))?;
         let kwargs = PyDict::new(py);
         kwargs.set_item("name", "t_s")?;
         let index = pandas.getattr("Index")?.call((self.t.bind(py),), Some(&kwargs))?;
