@@ -1,9 +1,14 @@
 # One local entry point that does what CI does: `make test` (CI runs .ci/run -> make test).
 #
-#   make venv    .venv with maturin, numpy, pytest, mypy (once; redone when this file changes)
+#   make venv    .venv with maturin, numpy, pytest, mypy and the extras (once; redone when this file changes)
 #   make build   every Rust target (vlm-py via maturin) and the Python module into .venv
 #   make test    clippy (-D warnings), build, then cargo tests, stubtest of the .pyi stubs, mypy --strict,
-#                a smoke run of every bench, the check of the docs' generated numbers, pytest
+#                a smoke run of every bench, the check of the docs' generated numbers, the
+#                installed-package check, pytest; each stage announces itself with a "== " line
+#   make wheel   the abi3 wheel (release build) and the sdist, into dist/
+#   make test-installed  the wheel in a fresh temporary venv, used from outside the checkout
+#                (tests/installed/run.sh: the API, the missing extras' messages, the examples,
+#                the README's snippets)
 #   make doc-tables  rewrite the generated numbers of docs/validation.md and docs/model.md
 #   make run     the main job: the paper's scenario to out/paper.mcap
 #   make bench   criterion benches and the Python benches, from release builds
@@ -21,21 +26,28 @@ VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" 
 VENV_PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.stamp
 CARGO_LOCKED := --locked
+DIST ?= dist
+
+# The banner of a stage: `make test` says what it is doing before each long step.
+STAGE = @printf '\n== %s: %s\n' '$@' $(1)
 
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PIP_NO_INPUT := 1
 
 .PHONY: all venv build build-rust build-python build-python-release test test-rust test-python \
-	stubtest typecheck run bench bench-smoke lint fuzz fuzz-cmin fuzz-tool clean doc-tables doc-tables-check
+	stubtest typecheck run bench bench-smoke lint fuzz fuzz-cmin fuzz-tool clean doc-tables doc-tables-check \
+	wheel test-installed
 
 all: build
 
 venv: $(VENV_STAMP)
 
 $(VENV_STAMP): Makefile
+	$(call STAGE,"$(VENV) with maturin; the test tools and every extra (about a minute; from PyPI)")
 	test -x $(VENV_PY) || $(PYTHON) -m venv $(VENV)
 	$(VENV_PY) -m pip install --quiet --upgrade pip
-	$(VENV_PY) -m pip install --quiet $(VENV_REQUIREMENTS)
+	$(VENV_PY) -m pip install --progress-bar off $(VENV_REQUIREMENTS)
+	$(VENV_PY) -m pip check
 	touch $@
 
 build: build-rust build-python
@@ -44,6 +56,7 @@ build: build-rust build-python
 # PYO3_CONFIG_FILE, and a plain cargo build of vlm-py would rebuild pyo3 and numpy
 # every time the two alternate. `make lint` still checks vlm-py.
 build-rust:
+	$(call STAGE,"every Rust target but vlm-py (cargo build)")
 	$(CARGO) build --workspace --exclude vlm-py --all-targets $(CARGO_LOCKED)
 
 # Editable install into .venv: python/vlm is imported in place and the extension module
@@ -51,6 +64,7 @@ build-rust:
 # no second (release) build of vlm-core. maturin >= 1.9.4 sets PYO3_BUILD_EXTENSION_MODULE
 # (pyo3 >= 0.26's replacement for the `extension-module` feature).
 build-python: $(VENV_STAMP)
+	$(call STAGE,"the Python module into $(VENV) (maturin develop)")
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop $(CARGO_LOCKED)
 
 # The module from a release build, for the benches (`make test` puts the dev build back).
@@ -58,22 +72,27 @@ build-python-release: $(VENV_STAMP)
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --release $(CARGO_LOCKED)
 
 # pytest last: its summary is the closing line of the log.
-test: lint build test-rust stubtest typecheck bench-smoke doc-tables-check test-python
+test: lint build test-rust stubtest typecheck bench-smoke doc-tables-check test-installed test-python
 
 # Includes the replay of the fuzz corpus (crates/vlm-core/tests/fuzz_corpus.rs), on stable.
 test-rust: build-rust
+	$(call STAGE,"the Rust tests (cargo test)")
 	$(CARGO) test --workspace --exclude vlm-py $(CARGO_LOCKED)
 
 test-python: build-python
+	$(call STAGE,"the Python tests (pytest)")
 	$(VENV_PY) -m pytest tests/python -q
 
 stubtest: build-python
+	$(call STAGE,"the .pyi stubs against the module (mypy.stubtest)")
 	$(VENV_PY) -m mypy.stubtest vlm._vlm
 
 # The numbers of docs/validation.md and docs/model.md between `<!-- generated: NAME -->` markers,
-# from the paper scenario and three comparison runs (docs/tables.py, about 15 s on the dev
-# build): the check fails with a diff when a committed number no longer matches the code.
+# from the paper scenario, the comparison runs and the fast-stepping contract (docs/tables.py;
+# it prints its own time): the check fails with a diff when a committed number no longer
+# matches the code.
 doc-tables-check: build-python
+	$(call STAGE,"the docs' generated numbers (docs/tables.py --check)")
 	$(VENV_PY) docs/tables.py --check
 
 doc-tables: build-python
@@ -81,7 +100,22 @@ doc-tables: build-python
 
 # The package and the tests against the stubs (mypy --strict, see pyproject.toml).
 typecheck: $(VENV_STAMP)
+	$(call STAGE,"mypy --strict on the package and the tests")
 	$(VENV_PY) -m mypy python/vlm tests/python
+
+# The wheel users install: abi3 (one wheel for CPython 3.10+), release build, with the `vlm`
+# command inside (crates/vlm-cli through vlm-py); the sdist builds the same from source.
+wheel: $(VENV_STAMP)
+	$(call STAGE,"the abi3 wheel (release build) and the sdist into $(DIST)/")
+	rm -f $(DIST)/vlm_propulsion-*
+	$(VENV)/bin/maturin build --release $(CARGO_LOCKED) --out $(DIST)
+	$(VENV)/bin/maturin sdist --out $(DIST)
+	@$(VENV_PY) -c "import pathlib; [print(f'{p}: {p.stat().st_size / 1e6:.1f} MB') for p in sorted(pathlib.Path('$(DIST)').glob('vlm_propulsion-*'))]"
+
+# Users run the installed package: the wheel in a fresh venv, from outside the checkout.
+test-installed: wheel
+	$(call STAGE,"the wheel in a fresh venv; from outside the checkout (tests/installed/run.sh)")
+	bash tests/installed/run.sh $(PYTHON) $(DIST) $(CURDIR)
 
 run:
 	mkdir -p out
@@ -96,12 +130,14 @@ bench: build-python-release
 # Every bench once (criterion's --test mode; the Python benches --quick, on the dev build
 # `make test` installs): they must keep running, they are not measured here.
 bench-smoke: build-python
+	$(call STAGE,"every bench once; not measured")
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches -- --test
 	$(VENV_PY) benches/python/bench_python.py --quick
 	$(VENV_PY) benches/python/bench_distributed.py --quick
 	$(VENV_PY) benches/python/bench_sensitivity.py --quick
 
 lint:
+	$(call STAGE,"cargo fmt --check and clippy -D warnings")
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets $(CARGO_LOCKED) -- -D warnings
 
@@ -150,6 +186,6 @@ fuzz-cmin-%: fuzz-tool
 
 clean:
 	$(CARGO) clean
-	rm -rf $(VENV) out .pytest_cache .mypy_cache
+	rm -rf $(VENV) out $(DIST) .pytest_cache .mypy_cache
 	find python -name '*.so' -delete
 	find python tests -name __pycache__ -type d -prune -exec rm -rf {} +

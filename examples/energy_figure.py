@@ -2,9 +2,12 @@
 thrust, specific impulse, chip temperature and electrical power of thruster 0 over the
 thrust phase, against the paper's model (eq. (23)), as ``docs/figures/paper_energy.png``.
 
-    python examples/energy_figure.py [--out docs/figures/paper_energy.png]
+    python examples/energy_figure.py [--out out/paper_energy.png] [--duration 180]
+                                     [--scenario my_energy.json]
 
-Needs the vlm module, numpy and matplotlib (the ``plot`` extra).
+The scenario is the built-in ``paper_energy`` (``vlm.Scenario.builtin``) unless a file is
+given. docs/figures/paper_energy.png is ``--out docs/figures/paper_energy.png``. Needs the
+vlm package, numpy and matplotlib (the ``plot`` extra).
 """
 
 from __future__ import annotations
@@ -14,26 +17,28 @@ from pathlib import Path
 
 import vlm
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def runs(duration_s: float = 180.0) -> tuple[vlm.Run, vlm.Run]:
+def runs(duration_s: float = 180.0, scenario: Path | None = None) -> tuple[vlm.Run, vlm.Run]:
     """The thrust phase under the energy balance and under eq. (23)."""
-    energy = vlm.Scenario.from_file(ROOT / "scenarios" / "paper_energy.json").with_overrides({"duration_s": duration_s})
+    energy = vlm.Scenario.builtin("paper_energy") if scenario is None else vlm.Scenario.from_file(scenario)
+    energy = energy.with_overrides({"duration_s": duration_s})
     paper = vlm.Scenario.paper().with_overrides({"duration_s": duration_s})
+    print(f"simulating {duration_s:g} s with the energy balance and with (23) ...", flush=True)
     return vlm.simulate(energy, log_rate_hz=100.0), vlm.simulate(paper, log_rate_hz=100.0)
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "paper_energy.png")
+    ap.add_argument("--out", type=Path, default=Path("out/paper_energy.png"), help="the PNG (default: %(default)s)")
+    ap.add_argument("--duration", type=float, default=180.0, help="simulated s (default: the thrust phase, 180)")
+    ap.add_argument("--scenario", type=Path, help="an energy-balance scenario file (default: the built-in paper_energy)")
     args = ap.parse_args(argv)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    energy, paper = runs()
+    energy, paper = runs(args.duration, args.scenario)
     fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     for run, label, style in ((energy, "energy balance", "-"), (paper, "paper (23)", "--")):
         s = run.signals

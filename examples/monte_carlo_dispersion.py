@@ -18,6 +18,8 @@ correlation of each drawn parameter with them.
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +52,20 @@ def draws(sc: vlm.Scenario, runs: int, sigma: float, seed: int) -> dict[str, np.
     return out
 
 
+def progress_lines(every: float = 0.1) -> Callable[[int, int, int], None]:
+    """A ``vlm.sweep`` progress callback that prints a line to stderr at every `every` of the
+    runs (the sweep's own bar needs tqdm and a terminal; this also shows in a log)."""
+    shown = [-1]
+
+    def report(done: int, failed: int, total: int) -> None:
+        step = max(1, round(total * every))
+        if done // step != shown[0] or done == total:
+            shown[0] = done // step
+            print(f"  {done}/{total} runs ({failed} failed)", file=sys.stderr, flush=True)
+
+    return report
+
+
 def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=100)
@@ -61,7 +77,8 @@ def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     args = ap.parse_args(argv)
     sc = scenario(args.duration)
     inputs = draws(sc, args.runs, args.sigma, args.seed)
-    r = vlm.sweep(sc, inputs, threads=args.threads)
+    print(f"sweeping {args.runs} runs of {args.duration:g} s on {args.threads} threads ...", file=sys.stderr, flush=True)
+    r = vlm.sweep(sc, inputs, threads=args.threads, progress=progress_lines())
     failed = [e for e in r["error"] if e]
     if failed:
         raise SystemExit(f"{len(failed)} runs failed, the first: {failed[0]}")

@@ -3,13 +3,13 @@
 a valve loop at PWM resolution).
 
 Usage:
-    python examples/paper_figures.py [--out DIR]       (default DIR: out/figures)
+    python examples/paper_figures.py [--out DIR] [--duration S]   (default DIR: out/figures)
     python examples/paper_figures.py --out docs/figures
 
-Needs the vlm module (``make build-python``, or ``pip install .``), numpy and matplotlib
-(``pip install matplotlib``). Runs, on the built-in scenario ``vlm.Scenario.paper()``:
+Needs the vlm package, numpy and matplotlib (the ``plot`` extra: ``pip install
+'vlm-propulsion[plot]'``). Runs, on the built-in scenario ``vlm.Scenario.paper()``:
 
-- the 600 s paper scenario at 20 Hz (about 20 s in a release build, longer in the dev build);
+- the paper scenario at 20 Hz, 600 s (``--duration``: a shorter run, e.g. for a quick look);
 - a 0.6 s valve-detail run: 0.25 mN at 0 s, 0.75 mN at 0.3 s on all four loops, sampled at
   200 Hz and at every PWM edge;
 
@@ -17,9 +17,8 @@ and writes ``fig3_linearisation.png`` (the linearisations against the exact curv
 ``fig7_thrust_isp_propellant.png`` (total thrust, specific impulse, propellant in the tank),
 ``fig8_attitude.png`` (attitude angles against the commands), ``valve_step.png`` (one valve's
 voltage and duty, current, plunger position, flow and thrust around a thrust step) and
-``chamber.png`` (channel 0's chamber over the thrust sequence). The file names and the
-plotting style are those of ``docs/figures/make_validation_figures.py``, which draws the
-same figures from CSV files written by the Rust example ``paper_csv``.
+``chamber.png`` (channel 0's chamber over the thrust sequence): the figures of
+docs/validation.md (``--out docs/figures``).
 """
 
 from __future__ import annotations
@@ -300,6 +299,7 @@ def chamber(run: vlm.Run, out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("out/figures"), help="output directory (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=600.0, help="simulated s of the paper run (default: %(default)s)")
     args = parser.parse_args()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -307,7 +307,8 @@ def main() -> None:
     fig3_linearisation(out)
 
     t0 = time.perf_counter()
-    paper = vlm.simulate(vlm.Scenario.paper(), log_rate_hz=20.0)
+    print(f"simulating the paper scenario ({args.duration:g} s) ...", flush=True)
+    paper = vlm.simulate(vlm.Scenario.paper().with_overrides({"duration_s": args.duration}), log_rate_hz=20.0)
     s = paper.summary
     print(f"paper scenario: {paper.summary['simulated_time_s']:g} s simulated in {time.perf_counter() - t0:.1f} s; "
           f"impulse {s['total_impulse_n_s']:.4f} N s, propellant used {s['propellant_used_kg'] * 1e3:.4f} g, "

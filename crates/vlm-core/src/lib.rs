@@ -39,3 +39,9 @@ pub mod thruster;
 pub mod validate;
 pub mod valve;
 pub mod water;
+
+/// The README's Rust snippets, compiled and run as doctests by `cargo test` (the README's
+/// other snippets run against the installed Python package: `tests/installed/readme.py`).
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

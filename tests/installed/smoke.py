@@ -1,0 +1,264 @@
+"""The installed package's public API, as a new user meets it: run by ``make test-installed``
+with the Python of a fresh venv that holds only the wheel and its runtime dependencies
+(numpy), from a directory outside the checkout.
+
+    python tests/installed/smoke.py --checkout /path/to/clone [--extras-missing]
+
+Each check prints one line; the last line is ``N passed, M failed`` and the exit code is 1 if
+any failed. ``--extras-missing`` also checks that each optional extra's absence is reported
+by an ImportError that names the extra to install (run before the extras are installed).
+Plain Python, not pytest: the venv holds only what a user's would.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import subprocess
+import sys
+import signal
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+CHECKS: list[tuple[str, Callable[[], None]]] = []
+
+
+def check(fn: Callable[[], None]) -> Callable[[], None]:
+    CHECKS.append((fn.__name__, fn))
+    return fn
+
+
+def expect_import_error(extra: str, call: Callable[[], Any]) -> None:
+    """`call` raises ImportError with the command that installs `extra`."""
+    hint = f"pip install 'vlm-propulsion[{extra}]'"
+    try:
+        call()
+    except ImportError as e:
+        assert hint in str(e), f"ImportError without {hint!r}: {e}"
+    else:
+        raise AssertionError(f"no ImportError: is the {extra} extra installed in this venv?")
+
+
+ARGS = argparse.Namespace()
+
+
+@check
+def the_package_is_the_installed_one_not_the_checkout() -> None:
+    import vlm
+
+    here = Path(vlm.__file__).resolve()
+    assert ARGS.checkout not in here.parents, f"vlm imported from the checkout: {here}"
+    assert Path(sys.prefix).resolve() in here.parents, f"vlm not from this venv ({sys.prefix}): {here}"
+    from importlib.metadata import distribution
+
+    assert distribution("vlm-propulsion").version == vlm.__version__
+
+
+@check
+def import_vlm_gives_every_documented_submodule_and_not_basilisk() -> None:
+    import vlm
+
+    for name in ("measured", "basilisk", "saturation", "sensitivity"):
+        assert hasattr(vlm, name), f"vlm.{name} after import vlm"
+    assert "Basilisk" not in sys.modules, "import vlm imported Basilisk"
+    for name in vlm.__all__:
+        getattr(vlm, name)
+
+
+@check
+def simulate() -> None:
+    import vlm
+
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": 2.0, "tank.initial_pressure_pa": 4e5})
+    run = vlm.simulate(sc, log_rate_hz=100.0)
+    assert run.t.shape == run.signals["thruster0.thrust_n"].shape and run.t.size > 100
+    assert run.summary["total_impulse_n_s"] > 0
+
+
+@check
+def built_in_scenarios_without_the_source_tree() -> None:
+    import vlm
+
+    names = vlm.Scenario.builtin_names()
+    assert "paper" in names and "paper_energy" in names
+    for name in names:
+        vlm.Scenario.builtin(name)
+    assert vlm.Scenario.builtin("paper") == vlm.Scenario.paper()
+
+
+@check
+def sweep() -> None:
+    import numpy as np
+
+    import vlm
+
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": 0.5})
+    r = vlm.sweep(sc, {"thruster.alpha1": np.array([0.046, 0.05])}, threads=2)
+    assert list(r["error"]) == ["", ""], r["error"]
+    assert r["mean_specific_impulse_s"].shape == (2,)
+
+
+@check
+def characterize() -> None:
+    import vlm
+
+    sheet = vlm.characterize(vlm.Scenario.paper(), on_times_s=[0.01, 0.05], duties=[0.5], tank_pressures_pa=[3e5])
+    assert sheet.pulses["impulse_n_s"].shape == (1, 2)
+    assert sheet.pulses["impulse_n_s"][0, 1] > sheet.pulses["impulse_n_s"][0, 0] > 0
+
+
+@check
+def linearize() -> None:
+    import vlm
+
+    lin = vlm.linearize(vlm.Scenario.paper(), duty=0.5)
+    assert lin.A.shape[0] == lin.A.shape[1] == len(lin.state_names)
+    assert lin.input_names[0] == "duty"
+
+
+@check
+def measured_compare_with_the_shipped_data() -> None:
+    import vlm.measured  # explicitly: `import vlm` alone has its own check
+
+    rows = vlm.measured.compare()
+    assert [r["name"] for r in rows] == ["chip_5", "chip_7"]
+    assert all(r["model_heater_power_w"] > r["loss_w"] for r in rows)
+
+
+@check
+def measured_compare_of_the_heater_half_with_flow_pressure_and_loss_only() -> None:
+    import vlm.measured
+
+    rows = vlm.measured.compare(
+        [{"mass_flow_mg_s": 0.55, "inlet_pressure_bar": 4.8, "environmental_loss_w": 5.82}],
+        results=["heater_power"],
+    )
+    assert 7.0 < rows[0]["model_heater_power_w"] < 7.5
+
+
+@check
+def required_heater_power() -> None:
+    import vlm
+
+    p = vlm.required_heater_power(0.55e-6, 4.8e5, 293.15, 5.82, None)
+    assert abs(p["total_w"] - (p["loss_w"] + p["propellant_w"])) < 1e-12
+
+
+@check
+def sensitivity_help() -> None:
+    p = subprocess.run([sys.executable, "-m", "vlm.sensitivity", "--help"], capture_output=True, text=True, check=False)
+    assert p.returncode == 0 and "usage" in p.stdout.lower(), p.stderr
+
+
+@check
+def the_vlm_command_comes_with_the_package() -> None:
+    vlm_cmd = Path(sys.executable).parent / "vlm"
+    assert vlm_cmd.exists(), f"no {vlm_cmd}"
+    p = subprocess.run([str(vlm_cmd), "--version"], capture_output=True, text=True, check=False)
+    import vlm
+
+    assert p.returncode == 0 and vlm.__version__ in p.stdout, (p.returncode, p.stdout, p.stderr)
+    with tempfile.TemporaryDirectory() as d:
+        text = subprocess.run([str(vlm_cmd), "scenario", "single_thruster_step"], capture_output=True, text=True, check=True).stdout
+        Path(d, "step.json").write_text(text, encoding="utf-8")
+        run = subprocess.run(
+            [str(vlm_cmd), "run", "step.json", "-o", "step.mcap", "--json", "-q"],
+            capture_output=True, text=True, check=False, cwd=d,
+        )
+        assert run.returncode == 0, run.stderr
+        assert Path(d, "step.mcap").stat().st_size > 0
+        bad = subprocess.run([str(vlm_cmd), "check", "nope.json"], capture_output=True, text=True, check=False, cwd=d)
+        assert bad.returncode == 2 and "nope.json" in bad.stderr, (bad.returncode, bad.stderr)
+        same = subprocess.run([sys.executable, "-m", "vlm", "--version"], capture_output=True, text=True, check=False)
+        assert same.stdout == p.stdout
+
+
+@check
+def ctrl_c_stops_the_console_script_as_it_stops_the_binary() -> None:
+    # The console script hands SIGINT to the command (exit code 130, the log of what was
+    # simulated kept as .partial.mcap), not to Python's KeyboardInterrupt. 1e9 s cannot finish
+    # first (tests/python/test_cli.py's ENDLESS_S); the signal goes once the log holds
+    # samples (64 KiB past the 4.5 kB preamble).
+    vlm_cmd = Path(sys.executable).parent / "vlm"
+    with tempfile.TemporaryDirectory() as d:
+        Path(d, "endless.json").write_text('{"duration_s": 1e9}', encoding="utf-8")
+        proc = subprocess.Popen(
+            [str(vlm_cmd), "run", "endless.json", "-o", "out.mcap", "-q"],
+            cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        try:
+            deadline = time.monotonic() + 120
+            while not any(p.stat().st_size > 64 * 1024 for p in Path(d).glob(".out.mcap.*.tmp")):
+                assert proc.poll() is None, proc.communicate()
+                assert time.monotonic() < deadline, "the run did not start writing samples"
+                time.sleep(0.02)
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        assert proc.returncode == 130, (proc.returncode, err)
+        assert "interrupted at t = " in err and "Traceback" not in err, err
+        assert Path(d, "out.partial.mcap").stat().st_size > 64 * 1024
+
+
+def _missing_extras() -> None:
+    import numpy as np
+
+    import vlm
+    import vlm.basilisk
+
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": 0.05})
+    variants = {"thruster.alpha1": np.array([0.048])}
+    expect_import_error("progress", lambda: vlm.sweep(sc, variants, progress=True))
+    with tempfile.TemporaryDirectory() as d:
+        expect_import_error("parquet", lambda: vlm.sweep(sc, variants, store=d))
+    expect_import_error("dask", lambda: vlm.sweep(sc, variants, client=object()))
+    expect_import_error("pandas", lambda: vlm.simulate(sc).to_pandas())
+    lin = vlm.linearize(vlm.Scenario.paper(), duty=0.5)
+    expect_import_error("scipy", lin.to_scipy)
+    expect_import_error("control", lin.to_control)
+    sheet = vlm.characterize(vlm.Scenario.paper(), on_times_s=[0.01], duties=[0.5], tank_pressures_pa=[3e5])
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "t.json")
+        vlm.basilisk.write(sheet, path)
+        doc = vlm.basilisk.read(path)
+    expect_import_error("basilisk", lambda: vlm.basilisk.thruster_config(doc))
+    expect_import_error("basilisk", lambda: vlm.basilisk.pulse_impulses(doc, [0.01], step_s=1e-3))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checkout", type=Path, required=True, help="the source tree, which must not be imported")
+    ap.add_argument("--extras-missing", action="store_true", help="also check the missing extras' messages")
+    ns = ap.parse_args()
+    ARGS.checkout = ns.checkout.resolve()
+    assert Path.cwd().resolve() != ARGS.checkout and ARGS.checkout not in Path.cwd().resolve().parents, (
+        "run it from outside the checkout"
+    )
+    if ns.extras_missing:
+        for module in ("tqdm", "pyarrow", "distributed", "pandas", "scipy", "control", "Basilisk"):
+            assert importlib.util.find_spec(module) is None, f"{module} is installed: not a clean venv"
+        CHECKS.append(("each_missing_extra_names_itself", _missing_extras))
+    passed = failed = 0
+    for name, fn in CHECKS:
+        try:
+            fn()
+        except Exception:  # noqa: BLE001 - each check reports and the run goes on
+            failed += 1
+            print(f"FAIL {name}\n{traceback.format_exc()}", flush=True)
+        else:
+            passed += 1
+            print(f"ok   {name}", flush=True)
+    print(f"smoke: {passed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
