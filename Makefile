@@ -101,7 +101,7 @@ doc-tables: build-python
 # The package and the tests against the stubs (mypy --strict, see pyproject.toml).
 typecheck: $(VENV_STAMP)
 	$(call STAGE,"mypy --strict on the package and the tests")
-	$(VENV_PY) -m mypy python/vlm tests/python
+	$(VENV_PY) -m mypy python/vlm tests/python tests/installed
 
 # The wheel users install: abi3 (one wheel for CPython 3.10+), release build, with the `vlm`
 # command inside (crates/vlm-cli through vlm-py); the sdist builds the same from source.

@@ -11,10 +11,12 @@ run too. The closing line is ``examples: N passed, M failed``.
 from __future__ import annotations
 
 import argparse
+import functools
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from tally import Tally  # beside this script
 
 #: Each example's arguments here, and what it must write (relative to the working directory).
 RUNS: dict[str, tuple[list[str], list[str]]] = {
@@ -31,26 +33,21 @@ def main() -> int:
     ap.add_argument("--checkout", type=Path, required=True)
     args = ap.parse_args()
     scripts = sorted(p.name for p in (args.checkout / "examples").glob("*.py"))
-    passed = failed = 0
+    tally = Tally("examples")
     for name in sorted(set(scripts) - set(RUNS)):
-        failed += 1
-        print(f"FAIL {name}: not in tests/installed/examples.py's RUNS")
+        tally.fail(name, "not in tests/installed/examples.py's RUNS")
     for name in scripts:
-        if name not in RUNS:
-            continue
-        argv, outputs = RUNS[name]
-        t0 = time.perf_counter()
-        p = subprocess.run([sys.executable, str(args.checkout / "examples" / name), *argv], check=False)
-        missing = [o for o in outputs if not Path(o).is_file()]
-        if p.returncode != 0 or missing:
-            failed += 1
-            print(f"FAIL {name} {' '.join(argv)}: exit code {p.returncode}, missing {missing}", flush=True)
-        else:
-            passed += 1
-            print(f"ok   {name} {' '.join(argv)} in {time.perf_counter() - t0:.1f} s", flush=True)
-    print(f"examples: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+        if name in RUNS:
+            argv, outputs = RUNS[name]
+            tally.run(f"{name} {' '.join(argv)}", functools.partial(run_example, args.checkout, name, argv, outputs))
+    return tally.close()
 
+
+def run_example(checkout: Path, name: str, argv: list[str], outputs: list[str]) -> None:
+    p = subprocess.run([sys.executable, str(checkout / "examples" / name), *argv], check=False)
+    missing = [o for o in outputs if not Path(o).is_file()]
+    if p.returncode != 0 or missing:
+        raise RuntimeError(f"exit code {p.returncode}, missing {missing}")
 
 if __name__ == "__main__":
     raise SystemExit(main())

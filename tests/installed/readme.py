@@ -24,14 +24,15 @@ without a marker where one is needed, is a failure.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import re
 import subprocess
 import sys
-import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
+
+from tally import Tally  # beside this script
 
 FENCE = re.compile(r"^```(\w*)\s*$")
 MARKER = re.compile(r"^<!--\s*snippet:\s*(skip|file)\s*:?\s*(.*?)\s*-->\s*$")
@@ -73,38 +74,32 @@ def main() -> int:
     readme = args.readme.resolve()
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     namespace: dict[str, object] = {"__name__": "__main__"}
-    passed = failed = 0
+    tally = Tally("readme")
     for b in blocks(readme):
         where = f"README.md:{b.line} ({b.lang or 'text'})"
         if b.marker and b.marker[0] == "skip":
             print(f"skip {where}: {b.marker[1] or 'NO REASON GIVEN'}", flush=True)
             if not b.marker[1]:
-                failed += 1
+                tally.fail(where, "a skip marker without a reason")
             continue
         if args.list:
             print(f"run  {where}")
             continue
-        t0 = time.perf_counter()
-        try:
-            if b.marker and b.marker[0] == "file":
-                Path(b.marker[1]).write_text(b.text, encoding="utf-8")
-            elif b.lang == "python":
-                exec(compile(b.text, f"README.md:{b.line}", "exec"), namespace)  # noqa: S102 - the README's own code
-            elif b.lang == "sh":
-                p = subprocess.run(["bash", "-euo", "pipefail", "-c", b.text], env=env, check=False)
-                if p.returncode != 0:
-                    raise RuntimeError(f"exit code {p.returncode}")
-            else:
-                raise RuntimeError(f"a {b.lang or 'plain'} block with no snippet marker: mark it skip or file")
-        except Exception:  # noqa: BLE001 - each block reports and the run goes on
-            failed += 1
-            print(f"FAIL {where}\n{b.text}{traceback.format_exc()}", flush=True)
-        else:
-            passed += 1
-            print(f"ok   {where} in {time.perf_counter() - t0:.1f} s", flush=True)
-    print(f"readme: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+        tally.run(where, functools.partial(run_block, b, namespace, env), context=b.text)
+    return tally.close()
 
+
+def run_block(b: Block, namespace: dict[str, object], env: dict[str, str]) -> None:
+    if b.marker and b.marker[0] == "file":
+        Path(b.marker[1]).write_text(b.text, encoding="utf-8")
+    elif b.lang == "python":
+        exec(compile(b.text, f"README.md:{b.line}", "exec"), namespace)  # noqa: S102 - the README's own code
+    elif b.lang == "sh":
+        p = subprocess.run(["bash", "-euo", "pipefail", "-c", b.text], env=env, check=False)
+        if p.returncode != 0:
+            raise RuntimeError(f"exit code {p.returncode}")
+    else:
+        raise RuntimeError(f"a {b.lang or 'plain'} block with no snippet marker: mark it skip or file")
 
 if __name__ == "__main__":
     raise SystemExit(main())

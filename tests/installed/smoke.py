@@ -20,10 +20,11 @@ import sys
 import signal
 import tempfile
 import time
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from tally import Tally  # beside this script
 
 CHECKS: list[tuple[str, Callable[[], None]]] = []
 
@@ -246,18 +247,10 @@ def main() -> int:
         for module in ("tqdm", "pyarrow", "distributed", "pandas", "scipy", "control", "Basilisk"):
             assert importlib.util.find_spec(module) is None, f"{module} is installed: not a clean venv"
         CHECKS.append(("each_missing_extra_names_itself", _missing_extras))
-    passed = failed = 0
+    tally = Tally("smoke")
     for name, fn in CHECKS:
-        try:
-            fn()
-        except Exception:  # noqa: BLE001 - each check reports and the run goes on
-            failed += 1
-            print(f"FAIL {name}\n{traceback.format_exc()}", flush=True)
-        else:
-            passed += 1
-            print(f"ok   {name}", flush=True)
-    print(f"smoke: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+        tally.run(name, fn)
+    return tally.close()
 
 
 if __name__ == "__main__":

@@ -231,7 +231,7 @@ impl PyScenario {
                 Ok(Self { inner: parsed.map_err(|e| RunError::Scenario(format!("{name}: {e}")))? })
             }
             None => Err(PyValueError::new_err(format!(
-                "name = {name:?}: not a built-in scenario; the built-in scenarios are {}",
+                "name = '{name}': not a built-in scenario; the built-in scenarios are {}",
                 builtin::names().collect::<Vec<_>>().join(", ")
             ))),
         }
