@@ -50,9 +50,10 @@ comes with the package (``vlm --help``, or ``python -m vlm``).
 Errors raised by vlm derive from :class:`VlmError`:
 
 - :class:`ScenarioError`: a scenario or parameter set is invalid (the message names the
-  field path and the value);
+  field path and the value; the attributes ``field``, ``value`` and ``allowed`` hold them,
+  each ``None`` where the error does not know it);
 - :class:`SimulationError`: a simulation could not be carried out (the message names the
-  simulated time and the state component).
+  simulated time and the state component; the attributes ``time_s`` and ``component``).
 
 Invalid arguments of the plain functions (a negative pressure, an array of the wrong
 dtype or shape) raise the built-in :class:`ValueError` or :class:`TypeError`; Ctrl-C

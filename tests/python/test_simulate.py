@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -201,8 +202,11 @@ def test_log_rate() -> None:
     # None keeps the scenario's recorder (default 100 Hz).
     assert len(simulate(sc, log_rate_hz=None).t) == 51
     assert len(simulate(sc.with_overrides({"recorder.rate_hz": 10.0}), log_rate_hz=None).t) == 6
-    # Above the PWM frequency (200 Hz): one sample per period, like the scenario's recorder.
-    assert len(simulate(sc, log_rate_hz=400.0).t) == 101
+    # At the PWM frequency (200 Hz): one sample per period. Above it the rate cannot be met:
+    # an error naming the argument and the bound (it was clamped before).
+    assert len(simulate(sc, log_rate_hz=200.0).t) == 101
+    with pytest.raises(ValueError, match=r"log_rate_hz = 400: must be .*<= the PWM frequency 200 Hz \(valve.pwm_frequency_hz\)"):
+        simulate(sc, log_rate_hz=400.0)
     for bad in (0.0, -1.0, 2e6, float("nan")):
         with pytest.raises(ValueError, match="log_rate_hz"):
             simulate(sc, log_rate_hz=bad)
@@ -226,8 +230,13 @@ def test_integration_failure_raises_simulation_error_naming_time_and_state() -> 
     # model's limits keep even a coarse fixed-step RK4 bounded, so a real divergence is
     # hard to provoke.)
     sc = short(duration_s=0.5).with_overrides({"integrator.max_step_s": 1e-15})
-    with pytest.raises(SimulationError, match=r"at t = [0-9.]+ s in channel\[\d\]\.valve\.position_m.*underflow"):
+    with pytest.raises(SimulationError, match=r"at t = [0-9.]+ s in channel\[\d\]\.valve\.position_m.*underflow") as e:
         simulate(sc)
+    # The time and the component as attributes, the same as in the message.
+    shown = re.search(r"at t = (\S+) s", str(e.value))
+    assert shown and isinstance(e.value.time_s, float) and float(shown.group(1)) == e.value.time_s
+    assert e.value.component is not None and e.value.component.endswith(".valve.position_m")
+    assert f" in {e.value.component} " in str(e.value)
     with pytest.raises(vlm.VlmError):
         simulate(sc)
 
@@ -235,6 +244,28 @@ def test_integration_failure_raises_simulation_error_naming_time_and_state() -> 
 def test_invalid_scenario_is_rejected_before_running() -> None:
     with pytest.raises(vlm.ScenarioError):
         short().with_overrides({"integrator.rtol": 0.5})
+
+
+def test_a_scenario_error_carries_its_field_value_and_range() -> None:
+    # A value out of range: all three, as in the message.
+    with pytest.raises(vlm.ScenarioError) as e:
+        short().with_overrides({"valve.turns": -3.0})
+    assert (e.value.field, e.value.value) == ("valve.turns", "-3")
+    assert e.value.allowed is not None and f"{e.value.field} = {e.value.value}: must be {e.value.allowed}" in str(e.value)
+    # An unknown path: the field, no value or range.
+    with pytest.raises(vlm.ScenarioError) as e:
+        short().with_overrides({"valve.turnz": 1.0})
+    assert (e.value.field, e.value.value, e.value.allowed) == ("valve.turnz", None, None)
+    # A document's unknown field: its path, from the core's JSON error.
+    with pytest.raises(vlm.ScenarioError) as e:
+        Scenario.from_json('{"tank": {"presure_pa": 1}}')
+    assert e.value.field == "tank.presure_pa" and "presure_pa" in str(e.value)
+    # A number JSON cannot hold.
+    with pytest.raises(vlm.ScenarioError) as e:
+        short().with_overrides({"valve.turns": float("nan")})
+    assert (e.value.field, e.value.value, e.value.allowed) == ("valve.turns", "NaN", "a finite number")
+    # The class attributes exist (None) for errors raised without them.
+    assert vlm.ScenarioError("x").field is None and vlm.SimulationError("x").time_s is None
 
 
 def test_to_pandas() -> None:

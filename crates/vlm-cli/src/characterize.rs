@@ -55,7 +55,7 @@ pub fn run(o: &CharacterizeOptions) -> Result<(), CliError> {
     opts.tank_pressures_pa.clone_from(&o.tank_pressures_pa);
     let sheet = characterize::characterize(&loaded.scenario, &opts).map_err(|e| match e {
         characterize::CharacterizeError::Parameter(error) => {
-            CliError::Input(InputError::Parameter { file: loaded.source.clone(), error })
+            CliError::Input(InputError::scenario(&loaded.source, error))
         }
         other => CliError::Simulation { message: format!("{}: {other}", loaded.source) },
     })?;

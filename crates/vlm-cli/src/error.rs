@@ -11,7 +11,7 @@ use std::io;
 use std::path::PathBuf;
 
 use thiserror::Error;
-use vlm_core::validate::ParameterError;
+use vlm_core::scenario::ScenarioError;
 
 /// Exit code: success.
 pub const EXIT_OK: u8 = 0;
@@ -40,48 +40,17 @@ pub enum InputError {
         /// The path.
         path: PathBuf,
     },
-    /// Not a valid scenario document: bad JSON syntax, a wrong type, an unknown field, a
-    /// number out of range for f64.
-    #[error("{file}:{line}:{column}: {}{message}", field_prefix(field))]
-    Json {
+    /// The scenario in `file` is not valid: the core's [`ScenarioError`], wrapped with the
+    /// file (bad JSON syntax, a wrong type, an unknown field, an array for an object, a
+    /// renamed field, a value out of range). The message puts the file first, then the
+    /// line and column where the JSON has them, the field path, the value and what is
+    /// allowed.
+    #[error("{}", scenario_message(file, source))]
+    Scenario {
         /// The file (or the built-in scenario's name).
         file: String,
-        /// Dotted field path where serde stopped (empty at the top level).
-        field: String,
-        /// Line, 1-based.
-        line: usize,
-        /// Column, 1-based.
-        column: usize,
-        /// serde's message, with a hint where one helps.
-        message: String,
-    },
-    /// A JSON array where the scenario has an object (serde would fill it positionally).
-    #[error("{file}: {}: expected a JSON object with named fields, found {found}", if field.is_empty() { "(top level)" } else { field })]
-    Shape {
-        /// The file.
-        file: String,
-        /// Dotted field path.
-        field: String,
-        /// What was found.
-        found: &'static str,
-    },
-    /// A field of an older scenario format, with its rewrite.
-    #[error("{file}: {field}: {message}")]
-    Renamed {
-        /// The file.
-        file: String,
-        /// The old field.
-        field: String,
-        /// What replaced it and how to rewrite it.
-        message: String,
-    },
-    /// A value out of its range (the core's validation).
-    #[error("{file}: {error}")]
-    Parameter {
-        /// The file (or the built-in scenario's name).
-        file: String,
-        /// The field, value and allowed range.
-        error: ParameterError,
+        /// What is wrong with it.
+        source: ScenarioError,
     },
     /// A command-line value out of range.
     #[error("{flag} = {value}: must be {allowed}")]
@@ -103,8 +72,26 @@ pub enum InputError {
     },
 }
 
-fn field_prefix(field: &str) -> String {
-    if field.is_empty() || field == "." { String::new() } else { format!("{field}: ") }
+impl InputError {
+    /// A scenario error found in `file`.
+    pub fn scenario(file: &str, source: impl Into<ScenarioError>) -> Self {
+        Self::Scenario { file: file.to_owned(), source: source.into() }
+    }
+}
+
+/// The CLI's wording of a scenario error: the file leads, as a compiler's `file:line:col:`.
+fn scenario_message(file: &str, e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::Json { line, column, field, message } => {
+            let field = if field.is_empty() || field == "." { String::new() } else { format!("{field}: ") };
+            format!("{file}:{line}:{column}: {field}{message}")
+        }
+        ScenarioError::Shape { field, found } => {
+            let field = if field.is_empty() { "(top level)" } else { field.as_str() };
+            format!("{file}: {field}: expected a JSON object with named fields, found {found}")
+        }
+        ScenarioError::Renamed { .. } | ScenarioError::Parameter(_) => format!("{file}: {e}"),
+    }
 }
 
 /// Anything that ends a command with a non-zero exit code.
@@ -143,5 +130,22 @@ impl CliError {
             Self::Simulation { .. } | Self::Log { .. } => EXIT_FAILED,
             Self::Interrupted { .. } => EXIT_INTERRUPTED,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vlm_core::validate::ParameterError;
+
+    #[test]
+    fn a_scenario_error_is_wrapped_with_its_file_not_restated() {
+        let core = ScenarioError::Parameter(ParameterError::new("valve.turns", -3, "> 0"));
+        let e = InputError::scenario("my.json", core.clone());
+        assert_eq!(e.to_string(), "my.json: valve.turns = -3: must be > 0");
+        let source = std::error::Error::source(&e).and_then(|s| s.downcast_ref::<ScenarioError>());
+        assert_eq!(source, Some(&core));
+        let json = ScenarioError::Json { line: 3, column: 7, field: "tank".into(), message: "unknown field".into() };
+        assert_eq!(InputError::scenario("a.json", json).to_string(), "a.json:3:7: tank: unknown field");
     }
 }

@@ -4,7 +4,7 @@ use std::fs::{self, File, OpenOptions};
 use std::io;
 use std::path::{Path, PathBuf};
 
-use vlm_core::scenario::{Scenario, ScenarioError};
+use vlm_core::scenario::Scenario;
 
 use crate::error::InputError;
 
@@ -45,18 +45,9 @@ pub fn load(path: Option<&Path>) -> Result<Loaded, InputError> {
 ///
 /// # Errors
 ///
-/// [`InputError::Json`], [`InputError::Shape`] or [`InputError::Parameter`], naming `source`.
+/// [`InputError::Scenario`]: the core's error, wrapped with `source`.
 pub fn parse(source: &str, text: &str) -> Result<Scenario, InputError> {
-    Scenario::from_json(text).map_err(|e| match e {
-        ScenarioError::Json { line, column, field, message } => {
-            InputError::Json { file: source.to_owned(), field, line, column, message }
-        }
-        ScenarioError::Shape { field, found } => InputError::Shape { file: source.to_owned(), field, found },
-        ScenarioError::Parameter(error) => InputError::Parameter { file: source.to_owned(), error },
-        ScenarioError::Renamed { field, message } => {
-            InputError::Renamed { file: source.to_owned(), field, message }
-        }
-    })
+    Scenario::from_json(text).map_err(|e| InputError::scenario(source, e))
 }
 
 /// Where a run's log goes: written to `temp`, renamed to `out` after a complete run, or

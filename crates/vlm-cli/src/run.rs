@@ -20,7 +20,7 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use mcap::McapError;
-use vlm_core::scenario::{Scenario, ScenarioError};
+use vlm_core::scenario::{Decimation, RecorderParams, Scenario};
 use vlm_core::system::{Observer, RunSummary, Sample, Simulation, SimulationError};
 
 use crate::error::{CliError, InputError};
@@ -302,19 +302,16 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
     let source = loaded.source;
     let mut scenario = loaded.scenario;
     let f_pwm_hz = scenario.valve.pwm_frequency_hz;
-    if let Some(r) = opts.log_rate_hz
-        && !(r.is_finite() && r > 0.0 && r <= f_pwm_hz)
-    {
-        return Err(InputError::Flag {
+    if let Some(r) = opts.log_rate_hz {
+        RecorderParams::check_requested_rate("--log-rate", r, f_pwm_hz).map_err(|e| InputError::Flag {
             flag: "--log-rate",
-            value: r.to_string(),
-            allowed: format!("finite, > 0 and <= the PWM frequency {f_pwm_hz} Hz (valve.pwm_frequency_hz)"),
-        }
-        .into());
+            value: e.value,
+            allowed: e.allowed,
+        })?;
     }
     let requested_hz = opts.log_rate_hz.unwrap_or(scenario.recorder.rate_hz);
-    let state_every = ((f_pwm_hz / requested_hz).round() as u64).max(1);
-    let state_rate_hz = f_pwm_hz / state_every as f64;
+    let Decimation { every_periods: state_every, rate_hz: state_rate_hz } =
+        RecorderParams { rate_hz: requested_hz, ..scenario.recorder }.decimation(f_pwm_hz);
     if opts.pwm_detail {
         scenario.recorder.rate_hz = f_pwm_hz;
         scenario.recorder.pwm_edges = true;
@@ -324,11 +321,9 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
     if opts.fast {
         scenario.integrator.stepping = vlm_core::scenario::Stepping::Fast;
     }
-    scenario.validate().map_err(|error| InputError::Parameter { file: source.clone(), error })?;
+    scenario.validate().map_err(|error| InputError::scenario(&source, error))?;
     let sim = Simulation::new(&scenario).map_err(|e| match e {
-        SimulationError::Scenario(ScenarioError::Parameter(error)) => {
-            CliError::from(InputError::Parameter { file: source.clone(), error })
-        }
+        SimulationError::Scenario(error) => CliError::from(InputError::scenario(&source, error)),
         other => CliError::Simulation { message: other.to_string() },
     })?;
     let rounding_note = ((state_rate_hz - requested_hz).abs() > 1e-9 * requested_hz).then(|| {

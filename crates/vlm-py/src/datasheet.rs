@@ -38,8 +38,8 @@ pub fn characterize_json(
     }
     let result = py.detach(move || characterize::characterize(&sc, &o));
     let sheet = result.map_err(|e| match e {
-        CharacterizeError::Parameter(p) => RunError::Scenario(p.to_string()),
-        other => RunError::Simulation(other.to_string()),
+        CharacterizeError::Parameter(p) => RunError::from(p),
+        other => RunError::simulation(other.to_string()),
     })?;
-    serde_json::to_string(&sheet).map_err(|e| RunError::Simulation(e.to_string()).into())
+    serde_json::to_string(&sheet).map_err(|e| RunError::simulation(e.to_string()).into())
 }

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde_json::{Map, Number, Value};
 
-use crate::errors::RunError;
+use crate::errors::{Culprit, RunError};
 
 /// A Python value as JSON: `None`, `bool`, `int`, `float` (finite), `str`, lists and tuples,
 /// dicts with `str` keys, numpy scalars (anything with `__index__` or `__float__`) and numpy
@@ -29,7 +29,14 @@ pub fn to_json(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<Result<Value, Run
         if let Ok(u) = obj.extract::<u64>() {
             return Ok(Ok(Value::from(u)));
         }
-        return Ok(Err(RunError::Scenario(format!("{what} = {obj}: an integer out of the 64-bit range"))));
+        return Ok(Err(RunError::Scenario {
+            message: format!("{what} = {obj}: an integer out of the 64-bit range"),
+            culprit: Culprit {
+                field: Some(what.to_owned()),
+                value: Some(obj.to_string()),
+                allowed: Some("an integer of 64 bits".to_owned()),
+            },
+        }));
     }
     if obj.is_instance_of::<PyFloat>() {
         return Ok(float_json(what, obj.extract::<f64>()?));
@@ -89,10 +96,13 @@ pub fn to_json(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<Result<Value, Run
 }
 
 fn float_json(what: &str, f: f64) -> Result<Value, RunError> {
-    Number::from_f64(f).map(Value::Number).ok_or_else(|| {
-        RunError::Scenario(format!(
-            "{what} = {f}: must be a finite number (a scenario is JSON: no NaN or infinity)"
-        ))
+    Number::from_f64(f).map(Value::Number).ok_or_else(|| RunError::Scenario {
+        message: format!("{what} = {f}: must be a finite number (a scenario is JSON: no NaN or infinity)"),
+        culprit: Culprit {
+            field: Some(what.to_owned()),
+            value: Some(f.to_string()),
+            allowed: Some("a finite number".to_owned()),
+        },
     })
 }
 
@@ -145,7 +155,7 @@ pub enum Step {
 /// Parses a dotted path: `thruster.vaporization.a_t_m3_k`, `commands[0].thrust_n[1]` or
 /// `commands.0.thrust_n.1`.
 pub fn parse_path(path: &str) -> Result<Vec<Step>, RunError> {
-    let bad = |why: &str| RunError::Scenario(format!("invalid path '{path}': {why}"));
+    let bad = |why: &str| RunError::scenario_field(path, format!("invalid path '{path}': {why}"));
     if path.is_empty() {
         return Err(bad("empty"));
     }
@@ -217,7 +227,7 @@ pub fn set(root: &mut Value, path: &str, steps: &[Step], value: Value) -> Result
             Step::Key(k) => v.get_mut(k.as_str()),
             Step::Index(i) => v.get_mut(*i),
         }
-        .ok_or_else(|| RunError::Scenario(format!("unknown path '{path}'")))?;
+        .ok_or_else(|| RunError::scenario_field(path, format!("unknown path '{path}'")))?;
     }
     *v = value;
     Ok(())
@@ -240,16 +250,17 @@ pub fn set_creating(
         v = match step {
             Step::Key(k) => {
                 let Value::Object(map) = v else {
-                    return Err(RunError::Scenario(format!(
-                        "unknown path '{path}': '{}' is not an object",
-                        format_path(&steps[..depth])
-                    )));
+                    return Err(RunError::scenario_field(
+                        path,
+                        format!("unknown path '{path}': '{}' is not an object", format_path(&steps[..depth])),
+                    ));
                 };
                 map.entry(k.clone()).or_insert_with(|| Value::Object(serde_json::Map::new()))
             }
             Step::Index(i) => {
                 child(v, path, &steps[..depth], step)?;
-                v.get_mut(*i).ok_or_else(|| RunError::Scenario(format!("unknown path '{path}'")))?
+                v.get_mut(*i)
+                    .ok_or_else(|| RunError::scenario_field(path, format!("unknown path '{path}'")))?
             }
         };
     }
@@ -262,31 +273,34 @@ fn child<'a>(v: &'a Value, path: &str, parent: &[Step], step: &Step) -> Result<&
     match (v, step) {
         (Value::Object(map), Step::Key(k)) => map.get(k).ok_or_else(|| {
             let fields: Vec<&str> = map.keys().map(String::as_str).collect();
-            RunError::Scenario(format!(
-                "unknown path '{path}': {at} has no field '{k}' (its fields: {})",
-                fields.join(", ")
-            ))
+            RunError::scenario_field(
+                path,
+                format!("unknown path '{path}': {at} has no field '{k}' (its fields: {})", fields.join(", ")),
+            )
         }),
         (Value::Array(items), Step::Index(i)) => items.get(*i).ok_or_else(|| {
-            RunError::Scenario(format!(
-                "unknown path '{path}': index {i} out of range ({at} has {} elements)",
-                items.len()
-            ))
+            RunError::scenario_field(
+                path,
+                format!("unknown path '{path}': index {i} out of range ({at} has {} elements)", items.len()),
+            )
         }),
-        (Value::Object(_), Step::Index(i)) => Err(RunError::Scenario(format!(
-            "unknown path '{path}': {at} is an object, not a list (index {i})"
-        ))),
-        (Value::Array(_), Step::Key(k)) => Err(RunError::Scenario(format!(
-            "unknown path '{path}': {at} is a list, not an object (field '{k}')"
-        ))),
+        (Value::Object(_), Step::Index(i)) => Err(RunError::scenario_field(
+            path,
+            format!("unknown path '{path}': {at} is an object, not a list (index {i})"),
+        )),
+        (Value::Array(_), Step::Key(k)) => Err(RunError::scenario_field(
+            path,
+            format!("unknown path '{path}': {at} is a list, not an object (field '{k}')"),
+        )),
         (leaf, step) => {
             let what = match step {
                 Step::Key(k) => format!("field '{k}'"),
                 Step::Index(i) => format!("index {i}"),
             };
-            Err(RunError::Scenario(format!(
-                "unknown path '{path}': {at} is the value {leaf}, it has no {what}"
-            )))
+            Err(RunError::scenario_field(
+                path,
+                format!("unknown path '{path}': {at} is the value {leaf}, it has no {what}"),
+            ))
         }
     }
 }

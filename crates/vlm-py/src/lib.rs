@@ -43,6 +43,7 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("VlmError", py.get_type::<VlmError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
+    errors::add_attributes(py)?;
     m.add_class::<scenario::PyScenario>()?;
     m.add_class::<run::PyRun>()?;
     m.add_class::<channel::PyChannelModel>()?;

@@ -80,10 +80,13 @@ impl Override {
             && key(&steps[1], "linearization")
             && key(&steps[2], "explicit");
         if linearization && (steps.len() != 4 || !COEFFICIENTS.iter().any(|c| key(&steps[3], c))) {
-            return Err(RunError::Scenario(format!(
-                "unknown path '{path}': an explicit linearisation has the fields {}",
-                COEFFICIENTS.join(", ")
-            )));
+            return Err(RunError::scenario_field(
+                path,
+                format!(
+                    "unknown path '{path}': an explicit linearisation has the fields {}",
+                    COEFFICIENTS.join(", ")
+                ),
+            ));
         }
         let shared = shared_path(&steps);
         Ok(Self { path: path.to_owned(), steps, linearization, shared })
@@ -143,7 +146,7 @@ pub fn apply(base: &Value, overrides: &[(&Override, &Value)]) -> Result<Scenario
 /// Replaces a Taylor linearisation in `doc` by explicit coefficients of the same values.
 fn make_linearization_explicit(doc: &mut Value) -> Result<(), RunError> {
     let Some(thruster) = doc.get("thruster") else {
-        return Err(RunError::Scenario("unknown path 'thruster'".to_owned()));
+        return Err(RunError::scenario_field("thruster", "unknown path 'thruster'"));
     };
     if thruster.get("linearization").and_then(|l| l.get("explicit")).is_some() {
         return Ok(());
@@ -152,8 +155,12 @@ fn make_linearization_explicit(doc: &mut Value) -> Result<(), RunError> {
     // out-of-range `p_s_pa` would otherwise leave absurd explicit coefficients behind and
     // vanish with the Taylor form, unchecked.
     parse_value(doc)?;
-    let params: ThrusterParams = serde_path_to_error::deserialize(thruster.clone())
-        .map_err(|e| RunError::Scenario(format!("thruster.{}: {}", e.path(), e.inner())))?;
+    let params: ThrusterParams = serde_path_to_error::deserialize(thruster.clone()).map_err(|e| {
+        RunError::scenario_field(
+            &format!("thruster.{}", e.path()),
+            format!("thruster.{}: {}", e.path(), e.inner()),
+        )
+    })?;
     let lin = params.linearization_coefficients();
     let explicit = serde_json::json!({"explicit": {
         "alpha1": lin.alpha1, "beta1": lin.beta1, "alpha2": lin.alpha2, "beta2": lin.beta2,
@@ -164,13 +171,13 @@ fn make_linearization_explicit(doc: &mut Value) -> Result<(), RunError> {
 
 /// Parses and validates a scenario's JSON value ([`Scenario::from_value`]).
 pub fn parse_value(doc: &Value) -> Result<Scenario, RunError> {
-    Scenario::from_value(doc).map_err(|e| RunError::Scenario(e.to_string()))
+    Scenario::from_value(doc).map_err(RunError::from)
 }
 
 /// Parses and validates a scenario document ([`Scenario::from_json`]: field paths, line and
 /// column, arrays refused where objects belong).
 pub fn parse_text(text: &str) -> Result<Scenario, RunError> {
-    Scenario::from_json(text).map_err(|e| RunError::Scenario(e.to_string()))
+    Scenario::from_json(text).map_err(RunError::from)
 }
 
 /// The scenario as a JSON value.
@@ -227,9 +234,7 @@ impl PyScenario {
     #[staticmethod]
     fn builtin(name: &str) -> PyResult<Self> {
         match Scenario::builtin(name) {
-            Some(parsed) => {
-                Ok(Self { inner: parsed.map_err(|e| RunError::Scenario(format!("{name}: {e}")))? })
-            }
+            Some(parsed) => Ok(Self { inner: parsed.map_err(|e| RunError::from(e).prefixed(name))? }),
             None => Err(PyValueError::new_err(format!(
                 "name = '{name}': not a built-in scenario; the built-in scenarios are {}",
                 builtin::names().collect::<Vec<_>>().join(", ")
@@ -269,10 +274,7 @@ impl PyScenario {
                 _ => PyOSError::new_err(args),
             }
         })?;
-        let inner = parse_text(&text).map_err(|e| match e {
-            RunError::Scenario(m) => RunError::Scenario(format!("{shown}: {m}")),
-            other => other,
-        })?;
+        let inner = parse_text(&text).map_err(|e| e.prefixed(&shown))?;
         Ok(Self { inner })
     }
 

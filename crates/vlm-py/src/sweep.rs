@@ -334,7 +334,7 @@ pub fn sweep<'py>(
         }
         catch_unwind(AssertUnwindSafe(|| run_one(&base, &row, window_start_s, cancel))).unwrap_or_else(
             |payload| {
-                Err(RunError::Simulation(format!(
+                Err(RunError::simulation(format!(
                     "vlm internal error (panic): {}",
                     interrupt::panic_message(payload.as_ref())
                 )))

@@ -42,8 +42,15 @@ class VlmError(Exception):
 class ScenarioError(VlmError):
     """A scenario or parameter set is invalid (unknown field, value out of range)."""
 
+    field: str | None
+    value: str | None
+    allowed: str | None
+
 class SimulationError(VlmError):
     """A simulation could not be carried out (integrator failure, non-finite state)."""
+
+    time_s: float | None
+    component: str | None
 
 @final
 class Scenario:

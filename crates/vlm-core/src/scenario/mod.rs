@@ -467,6 +467,44 @@ impl Default for RecorderParams {
     }
 }
 
+/// How often the recorder samples: every `every_periods` PWM periods, i.e. at `rate_hz`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decimation {
+    /// PWM periods between two samples (at least 1).
+    pub every_periods: u64,
+    /// The rate that gives, Hz (`f_pwm / every_periods`).
+    pub rate_hz: f64,
+}
+
+impl RecorderParams {
+    /// The one decimation rule of the recorder (the core's run loop, the CLI's log and
+    /// Python's signals all use it): `rate_hz` rounded to a whole number of PWM periods of
+    /// `1 / f_pwm_hz`, at least one. A rate above the PWM frequency samples every period
+    /// (the scenario's field is valid then, with a warning: [`Scenario::warnings`]).
+    pub fn decimation(&self, f_pwm_hz: f64) -> Decimation {
+        let every_periods = ((f_pwm_hz / self.rate_hz).round() as u64).max(1);
+        Decimation { every_periods, rate_hz: f_pwm_hz / every_periods as f64 }
+    }
+
+    /// Checks a rate that a caller asks for explicitly (`vlm run --log-rate`, `log_rate_hz` of
+    /// `vlm.simulate`), named `field`: it must be one the recorder can meet, at most one
+    /// sample per PWM period of `1 / f_pwm_hz`.
+    ///
+    /// # Errors
+    ///
+    /// A [`ParameterError`] naming `field`, the value and the allowed range.
+    pub fn check_requested_rate(field: &str, rate_hz: f64, f_pwm_hz: f64) -> Result<(), ParameterError> {
+        if rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= f_pwm_hz {
+            return Ok(());
+        }
+        Err(ParameterError::new(
+            field,
+            rate_hz,
+            format!("finite, > 0 and <= the PWM frequency {f_pwm_hz} Hz (valve.pwm_frequency_hz)"),
+        ))
+    }
+}
+
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]

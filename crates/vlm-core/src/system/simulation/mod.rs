@@ -314,7 +314,7 @@ where
         let f_pwm_hz = s.valve.pwm_frequency_hz;
         let ip = s.integrator;
         let stepper = Self::channel_stepper(&s, f_pwm_hz);
-        let record_every = ((f_pwm_hz / s.recorder.rate_hz).round() as u64).max(1);
+        let record_every = s.recorder.decimation(f_pwm_hz).every_periods;
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
         let layout = model.layout();
         let mut engine = Self {
