@@ -6,7 +6,7 @@ use std::hint::black_box;
 use vlm_benches::paper_slice;
 use vlm_core::integrators::OdeSystem;
 use vlm_core::system::Simulation;
-use vlm_core::system::model::{Held, MAX_CHANNELS, state_len};
+use vlm_core::system::model::{Held, MAX_THRUSTERS, state_len};
 use vlm_core::system::simulation::Discard;
 
 fn rhs(c: &mut Criterion) {
@@ -16,7 +16,7 @@ fn rhs(c: &mut Criterion) {
     }
     // The paper's 36 components (the coupled stepper's vector for four channels).
     let y = SVector::<f64, { state_len(4) }>::from_fn(|i, _| sim.state()[i]);
-    let mut voltage_v = [0.0; MAX_CHANNELS];
+    let mut voltage_v = [0.0; MAX_THRUSTERS];
     voltage_v[..4].fill(12.0);
     let held = Held { model: sim.model(), voltage_v, modes: None, tank_feeds: true };
     let mut d = SVector::<f64, { state_len(4) }>::zeros();

@@ -145,7 +145,8 @@ mod tests {
         assert_eq!(e.to_string(), "my.json: valve.turns = -3: must be > 0");
         let source = std::error::Error::source(&e).and_then(|s| s.downcast_ref::<ScenarioError>());
         assert_eq!(source, Some(&core));
-        let json = ScenarioError::Json { line: 3, column: 7, field: "tank".into(), message: "unknown field".into() };
+        let json =
+            ScenarioError::Json { line: 3, column: 7, field: "tank".into(), message: "unknown field".into() };
         assert_eq!(InputError::scenario("a.json", json).to_string(), "a.json:3:7: tank: unknown field");
     }
 }

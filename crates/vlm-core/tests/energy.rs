@@ -5,10 +5,11 @@
 use std::path::PathBuf;
 
 use vlm_core::control::HeaterDrive;
-use vlm_core::energy::{ChipThermalModel, enthalpy_rise};
+use vlm_core::energy::enthalpy_rise;
 use vlm_core::scenario::{Command, Scenario};
 use vlm_core::system::simulation::Observer;
 use vlm_core::system::{RunSummary, Sample, Simulation};
+use vlm_core::thruster::ChipThermalModel;
 
 fn shipped(name: &str) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(format!("{name}.json"));

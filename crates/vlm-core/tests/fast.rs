@@ -25,7 +25,7 @@ use std::path::PathBuf;
 
 use vlm_core::scenario::{Scenario, Stepping};
 use vlm_core::system::simulation::{FastSummary, Observer, RunSummary};
-use vlm_core::system::{MAX_CHANNELS, Sample, Simulation};
+use vlm_core::system::{MAX_THRUSTERS, Sample, Simulation};
 
 fn shipped(name: &str) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(format!("{name}.json"));
@@ -38,8 +38,8 @@ fn shipped(name: &str) -> Scenario {
 struct Track {
     time_s: Vec<f64>,
     quaternion: Vec<[f64; 4]>,
-    pressure_pa: Vec<[f64; MAX_CHANNELS]>,
-    chip_k: Vec<[f64; MAX_CHANNELS]>,
+    pressure_pa: Vec<[f64; MAX_THRUSTERS]>,
+    chip_k: Vec<[f64; MAX_THRUSTERS]>,
     channels: usize,
 }
 
@@ -48,8 +48,8 @@ impl Observer for Track {
         self.channels = s.channel_count;
         self.time_s.push(s.time_s);
         self.quaternion.push(s.attitude.quaternion);
-        let mut p = [0.0; MAX_CHANNELS];
-        let mut t = [0.0; MAX_CHANNELS];
+        let mut p = [0.0; MAX_THRUSTERS];
+        let mut t = [0.0; MAX_THRUSTERS];
         for (c, ch) in s.channels().iter().enumerate() {
             p[c] = ch.chamber_pressure_pa;
             t[c] = ch.chip_temperature_k;

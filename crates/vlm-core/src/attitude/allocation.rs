@@ -109,7 +109,9 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// Largest number of thrusters an [`Allocator`] accepts.
+/// Largest number of thrusters of one system: the one capacity constant of vlm. An
+/// [`Allocator`] accepts at most this many, the run's per-channel storage is sized by it
+/// (`system::model`), and the scenario format allows 1 to this many `thrusters`.
 pub const MAX_THRUSTERS: usize = 16;
 
 /// The relative cost perturbation per thruster index of the minimum-propellant stage (the

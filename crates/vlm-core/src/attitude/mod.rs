@@ -1,5 +1,5 @@
 //! Spacecraft attitude: rigid-body dynamics (8), thruster torque (9), quaternion kinematics
-//! (10), torque allocation to the four thrusters (and to 1..=16 in [`allocation`]) and the
+//! (10), torque allocation to the paper's four thrusters (and to any 1..=16 in [`allocation`]) and the
 //! attitude PD law (37).
 //!
 //! # Conventions (read this first)
@@ -43,7 +43,7 @@ pub use rigid_body::{
     OMEGA_OFFSET, PAPER_DIMENSIONS_M, PAPER_MASS_KG, PAPER_PRINCIPAL_INERTIA_KG_M2, Q_OFFSET, RigidBody,
     RigidBodyParams, STATE_DIM, pack_state, uniform_box_inertia, unpack_state,
 };
-pub use thrusters::{Allocation, DEFAULT_MAX_THRUST_N, ThrusterGeometry};
+pub use thrusters::{Allocation, DEFAULT_MAX_THRUST_N, Mounting, ThrusterGeometry};
 
 /// Invalid attitude parameters.
 #[derive(Debug, Clone, PartialEq, Error)]

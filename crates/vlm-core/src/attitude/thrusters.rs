@@ -41,6 +41,25 @@ use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3, Vector4};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+/// Where a thruster sits and points (eq. (9)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mounting {
+    /// Thrust application point relative to the centre of mass, body axes, m.
+    pub position_m: Vector3<f64>,
+    /// Unit direction of the force on the body (opposite to the exhaust), body axes.
+    pub direction: Vector3<f64>,
+    /// Column of `B` in eq. (9), `d x e`, m.
+    pub torque_arm_m: Vector3<f64>,
+}
+
+impl Mounting {
+    /// A thruster at `position_m` pointing along `direction` (normalised here).
+    pub fn new(position_m: Vector3<f64>, direction: Vector3<f64>) -> Self {
+        let e = direction.normalize();
+        Self { position_m, direction: e, torque_arm_m: position_m.cross(&e) }
+    }
+}
+
 use super::AttitudeError;
 use super::serde_na;
 

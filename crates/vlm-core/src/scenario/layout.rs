@@ -28,9 +28,6 @@ use crate::thruster::ThrusterParams;
 use crate::validate::ParameterError;
 use crate::valve::ValveParams;
 
-/// Most thrusters of one scenario.
-pub const MAX_THRUSTERS: usize = crate::system::model::MAX_CHANNELS;
-
 /// One thruster of the layout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]

@@ -16,12 +16,12 @@ pub mod builtin;
 mod layout;
 
 pub use layout::{
-    MAX_THRUSTERS, OverrideError, ResolveError, ResolvedThruster, ThrusterSpec, merge, paper_thrusters,
-    resolve, rewrite_geometry,
+    OverrideError, ResolveError, ResolvedThruster, ThrusterSpec, merge, paper_thrusters, resolve,
+    rewrite_geometry,
 };
 
 use crate::attitude::{
-    AllocationError, AllocationMethod, Allocator, AttitudeError, AttitudePd, RigidBodyParams,
+    AllocationError, AllocationMethod, Allocator, AttitudeError, AttitudePd, MAX_THRUSTERS, RigidBodyParams,
 };
 use crate::control::{HeaterDrive, ThrustPiParams};
 use crate::faults::Fault;
@@ -261,7 +261,7 @@ impl Scenario {
     /// Whether a run accounts for energy: `recorder.energy`, or a thruster whose chip has
     /// the energy balance (`thermal.model = "energy_balance"`).
     pub fn energy_accounting(&self) -> bool {
-        use crate::energy::ChipThermalModel;
+        use crate::thruster::ChipThermalModel;
         self.recorder.energy
             || self.thruster.thermal.model == ChipThermalModel::EnergyBalance
             || self
@@ -287,7 +287,7 @@ impl Scenario {
         let columns: Vec<_> = self
             .thrusters
             .iter()
-            .map(|t| crate::system::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
+            .map(|t| crate::attitude::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
             .collect();
         let off = |k: usize| isolated.get(k).copied().unwrap_or(false);
         let limits: Vec<f64> = self

@@ -11,8 +11,8 @@
 use nalgebra::SVector;
 
 use crate::control::HeaterDrive;
-use crate::energy::ChipEnergy;
 use crate::faults::ChannelFaults;
+use crate::thruster::ChipEnergy;
 use crate::thruster::{ChamberState, Thruster};
 use crate::valve::{Valve, ValveInputs, ValveState};
 

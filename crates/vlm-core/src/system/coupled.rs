@@ -1,12 +1,12 @@
 //! The whole state on one integrator (`integrator.coupling = "coupled"`): the integrators
 //! work on fixed-size vectors, so the coupled stepper is one of sixteen sizes, `8 + 7 n`
-//! components for `n` = 1 to [`MAX_CHANNELS`] channels, chosen once per run. The error norm
+//! components for `n` = 1 to [`MAX_THRUSTERS`] channels, chosen once per run. The error norm
 //! is then over exactly the layout's components (a padded vector would dilute the
 //! root-mean-square error of [`crate::integrators`] with zeros).
 
 use nalgebra::SVector;
 
-use super::model::{Held, Layout, MAX_CHANNELS, State, state_len};
+use super::model::{Held, Layout, MAX_THRUSTERS, State, state_len};
 use super::stepping::Stepper;
 use crate::integrators::{IntegrationError, Stats, Tolerances};
 use crate::scenario::IntegratorParams;
@@ -43,7 +43,7 @@ macro_rules! coupled_stepper {
                             Self::$variant(Stepper::new(ip, tol))
                         }
                     )*
-                    n => unreachable!("{n} channels: the layout has 1 to {MAX_CHANNELS}"),
+                    n => unreachable!("{n} channels: the layout has 1 to {MAX_THRUSTERS}"),
                 }
             }
 
@@ -84,4 +84,4 @@ coupled_stepper!(
     9 => C9, 10 => C10, 11 => C11, 12 => C12, 13 => C13, 14 => C14, 15 => C15, 16 => C16,
 );
 
-const _: () = assert!(MAX_CHANNELS == 16, "coupled_stepper! lists one variant per channel count");
+const _: () = assert!(MAX_THRUSTERS == 16, "coupled_stepper! lists one variant per channel count");

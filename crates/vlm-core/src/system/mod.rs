@@ -20,7 +20,7 @@ pub mod summary;
 
 pub use channel::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, ChannelOutputs};
 pub use model::{
-    AttitudeSample, ChannelSample, Layout, MAX_CHANNELS, MAX_STATES, Model, Mounting, Sample, State,
+    AttitudeSample, ChannelSample, Layout, MAX_STATES, MAX_THRUSTERS, Model, Mounting, Sample, State,
     TankSample,
 };
 pub use simulation::{Observer, RunSummary, Simulation, SimulationError};

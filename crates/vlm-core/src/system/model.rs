@@ -20,7 +20,7 @@
 //! balance and eq. (7) need no after-the-fact numerical quadrature.
 //!
 //! The state is stored in a vector of fixed capacity ([`State`], [`MAX_STATES`]
-//! components, [`MAX_CHANNELS`] thrusters) of which the first [`Layout::len`] are used:
+//! components, [`MAX_THRUSTERS`] thrusters) of which the first [`Layout::len`] are used:
 //! no allocation, whatever the layout.
 
 use nalgebra::{SVector, Vector3, Vector4};
@@ -35,14 +35,15 @@ use crate::thruster::ChamberState;
 use crate::thruster::vaporization;
 use crate::valve::{PlungerMode, Valve, ValveInputs, ValveRates, ValveState};
 
-/// Most valve + thruster channels of one system.
-pub const MAX_CHANNELS: usize = 16;
+/// Most valve + thruster channels of one system: the one capacity constant, the
+/// allocation's (a layer below), which the fixed-size per-channel storage shares.
+pub use crate::attitude::MAX_THRUSTERS;
 /// Number of state components for `n` channels.
 pub const fn state_len(n: usize) -> usize {
     8 + 7 * n
 }
-/// Capacity of the flat state ([`MAX_CHANNELS`] channels).
-pub const MAX_STATES: usize = state_len(MAX_CHANNELS);
+/// Capacity of the flat state ([`MAX_THRUSTERS`] channels).
+pub const MAX_STATES: usize = state_len(MAX_THRUSTERS);
 /// The flat state: the first [`Layout::len`] components are used, the rest stay zero.
 pub type State = SVector<f64, MAX_STATES>;
 
@@ -110,12 +111,12 @@ impl Layout {
     /// The paper's four thrusters.
     pub const PAPER: Self = Self { channels: 4 };
 
-    /// The layout of `channels` channels (1 to [`MAX_CHANNELS`]; clamped into that range).
+    /// The layout of `channels` channels (1 to [`MAX_THRUSTERS`]; clamped into that range).
     pub const fn new(channels: usize) -> Self {
         let channels = if channels == 0 {
             1
-        } else if channels > MAX_CHANNELS {
-            MAX_CHANNELS
+        } else if channels > MAX_THRUSTERS {
+            MAX_THRUSTERS
         } else {
             channels
         };
@@ -224,24 +225,9 @@ pub fn channel_absolute_tolerance() -> ChannelVector {
     ChannelVector::from([1e-13, 1e-9, 1e-17, 1e-18, 1e-6, 1e-15, 1e-13, 1e-15])
 }
 
-/// Where a thruster sits and points (eq. (9)).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Mounting {
-    /// Thrust application point relative to the centre of mass, body axes, m.
-    pub position_m: Vector3<f64>,
-    /// Unit direction of the force on the body (opposite to the exhaust), body axes.
-    pub direction: Vector3<f64>,
-    /// Column of `B` in eq. (9), `d x e`, m.
-    pub torque_arm_m: Vector3<f64>,
-}
-
-impl Mounting {
-    /// A thruster at `position_m` pointing along `direction` (normalised here).
-    pub fn new(position_m: Vector3<f64>, direction: Vector3<f64>) -> Self {
-        let e = direction.normalize();
-        Self { position_m, direction: e, torque_arm_m: position_m.cross(&e) }
-    }
-}
+/// Where a thruster sits and points: the attitude's eq. (9) type, re-exported here where
+/// the model holds one per channel.
+pub use crate::attitude::Mounting;
 
 /// The assembled physical model: everything but the controllers' sampled state.
 #[derive(Debug, Clone, PartialEq)]
@@ -268,10 +254,10 @@ pub struct Held<'a> {
     /// The model.
     pub model: &'a Model,
     /// Coil voltage of each valve over the interval, V (the first `n` are used).
-    pub voltage_v: [f64; MAX_CHANNELS],
+    pub voltage_v: [f64; MAX_THRUSTERS],
     /// Plunger modes over the interval (events end it), or `None` to infer them from the
     /// state at every evaluation ([`Valve::rates_constrained`]).
-    pub modes: Option<[PlungerMode; MAX_CHANNELS]>,
+    pub modes: Option<[PlungerMode; MAX_THRUSTERS]>,
     /// Whether the tank still feeds liquid to the valves (false once it has run dry).
     pub tank_feeds: bool,
 }
@@ -369,7 +355,7 @@ pub struct Sample {
     /// Number of channels: the first this many of `channel_samples` are filled in.
     pub channel_count: usize,
     /// The channels (the first [`Self::channel_count`]; see [`Self::channels`]).
-    pub channel_samples: [ChannelSample; MAX_CHANNELS],
+    pub channel_samples: [ChannelSample; MAX_THRUSTERS],
     /// Attitude.
     pub attitude: AttitudeSample,
     /// Total thrust, N.
@@ -412,9 +398,9 @@ impl Sample {
 
 impl Model {
     /// Assembles the model from its channels and where each thruster sits (the same number
-    /// of each, 1 to [`MAX_CHANNELS`]; more are dropped).
+    /// of each, 1 to [`MAX_THRUSTERS`]; more are dropped).
     pub fn new(tank: Tank, body: RigidBody, channels: Vec<Channel>, mountings: Vec<Mounting>) -> Self {
-        let n = channels.len().min(mountings.len()).clamp(1, MAX_CHANNELS);
+        let n = channels.len().min(mountings.len()).clamp(1, MAX_THRUSTERS);
         let mut channels = channels;
         let mut mountings = mountings;
         channels.truncate(n);
@@ -517,8 +503,8 @@ impl Model {
     }
 
     /// The thrust of each channel, N, at state `y` (the first `n` entries).
-    pub fn thrusts_n(&self, y: &State) -> [f64; MAX_CHANNELS] {
-        let mut f = [0.0; MAX_CHANNELS];
+    pub fn thrusts_n(&self, y: &State) -> [f64; MAX_THRUSTERS] {
+        let mut f = [0.0; MAX_THRUSTERS];
         for (c, ch) in self.channels.iter().enumerate() {
             let th = &ch.thruster;
             let p1 = th.pressure_pa(&Self::chamber(y, c));
@@ -541,8 +527,8 @@ impl Model {
     pub fn evaluate<const S: usize>(
         &self,
         y: &SVector<f64, S>,
-        voltage_v: &[f64; MAX_CHANNELS],
-        modes: Option<&[PlungerMode; MAX_CHANNELS]>,
+        voltage_v: &[f64; MAX_THRUSTERS],
+        modes: Option<&[PlungerMode; MAX_THRUSTERS]>,
         tank_feeds: bool,
         dydt: &mut SVector<f64, S>,
         mut sample: Option<&mut Sample>,

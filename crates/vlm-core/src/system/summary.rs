@@ -44,7 +44,7 @@ pub struct RunSummary {
     pub name: String,
     /// Simulated time reached, s.
     pub simulated_time_s: f64,
-    /// Total impulse of the four thrusters, N s.
+    /// Total impulse of all thrusters, N s.
     pub total_impulse_n_s: f64,
     /// Propellant expelled through the nozzles, kg.
     pub propellant_expelled_kg: f64,

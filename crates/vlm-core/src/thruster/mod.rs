@@ -12,6 +12,7 @@
 pub mod nozzle;
 pub mod pressure;
 pub mod temperature;
+pub mod thermal;
 pub mod vaporization;
 
 use schemars::JsonSchema;
@@ -23,6 +24,7 @@ use crate::saturation::{
 use crate::validate::{self, ParameterError};
 pub use nozzle::{ExhaustTemperature, Nozzle, NozzleOutput};
 pub use temperature::HeaterParams;
+pub use thermal::{ChipEnergy, ChipThermalModel, ChipThermalParams};
 pub use vaporization::VaporizationParams;
 
 /// Parameters of one thruster. Defaults are the paper's (Table III, Section II-B) except
@@ -79,7 +81,7 @@ pub struct ThrusterParams {
     pub heater: HeaterParams,
     /// The chip's thermal model: eq. (23) (`paper`, default) or its energy balance with the
     /// propellant's heat (docs/model.md §4c).
-    pub thermal: crate::energy::ChipThermalParams,
+    pub thermal: ChipThermalParams,
 }
 
 impl Default for ThrusterParams {
@@ -102,7 +104,7 @@ impl Default for ThrusterParams {
             knee_pressure_pa: None,
             vaporization: VaporizationParams::default(),
             heater: HeaterParams::default(),
-            thermal: crate::energy::ChipThermalParams::default(),
+            thermal: ChipThermalParams::default(),
         }
     }
 }

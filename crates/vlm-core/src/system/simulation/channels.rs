@@ -4,8 +4,8 @@
 
 use super::{
     CH_STATES, CH_STATES_ENERGY, ChannelHeld, Const, CurrentReference, DimMin, Engine, IntegrationError,
-    MAX_CHANNELS, Observer, PlungerMode, SVector, SegmentStart, SimulationError, Stats, Stepper, TANK_LIQUID,
-    TankOverPeriod, Valve, ch, event_slot, model, sharing,
+    MAX_THRUSTERS, Observer, PlungerMode, SVector, SegmentStart, SimulationError, Stats, Stepper,
+    TANK_LIQUID, TankOverPeriod, Valve, ch, event_slot, model, sharing,
 };
 
 impl<const C: usize> Engine<C>
@@ -19,18 +19,18 @@ where
         &mut self,
         t0: f64,
         t1: f64,
-        falls: &[f64; MAX_CHANNELS],
-        voltage: &[f64; MAX_CHANNELS],
+        falls: &[f64; MAX_THRUSTERS],
+        voltage: &[f64; MAX_THRUSTERS],
         tank: &TankOverPeriod,
-        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_THRUSTERS],
     ) -> Result<(), SimulationError> {
         let n = self.n;
         // Nothing is read between the period's ends: each channel runs through its own
         // falling edge only, never split at another channel's. A channel identical to an
         // earlier one in everything that decides its period takes that one's result.
         let source = self.period_sources(yc);
-        let mut work = [Stats::default(); MAX_CHANNELS];
-        let mut events = [0u64; MAX_CHANNELS];
+        let mut work = [Stats::default(); MAX_THRUSTERS];
+        let mut events = [0u64; MAX_THRUSTERS];
         for c in 0..n {
             if source[c] != sharing::NONE {
                 let s = source[c];
@@ -58,21 +58,21 @@ where
     }
 
     /// The period with every channel stopped at every channel's falling edge, where the
-    /// recorder samples all four (`recorder.pwm_edges`).
+    /// recorder samples every channel (`recorder.pwm_edges`).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn integrate_channels_lockstep(
         &mut self,
         t0: f64,
         t1: f64,
         edges: &[(f64, usize)],
-        mut voltage: [f64; MAX_CHANNELS],
+        mut voltage: [f64; MAX_THRUSTERS],
         tank: &TankOverPeriod,
-        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_THRUSTERS],
         m_tank0: f64,
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {
         let mut ta = t0;
-        let mut starts = [SegmentStart::Period; MAX_CHANNELS];
+        let mut starts = [SegmentStart::Period; MAX_THRUSTERS];
         for &(te, c) in edges {
             if !te.is_finite() {
                 break;
@@ -94,7 +94,7 @@ where
     }
 
     /// Writes the channel states back into the flat state and the tank's liquid.
-    pub(super) fn sync_channels(&mut self, yc: &[SVector<f64, C>; MAX_CHANNELS], m_tank0: f64) {
+    pub(super) fn sync_channels(&mut self, yc: &[SVector<f64, C>; MAX_THRUSTERS], m_tank0: f64) {
         let mut drawn = 0.0;
         for (c, v) in yc.iter().enumerate().take(self.n) {
             self.model.store_channel_vector(&mut self.y, c, v);
@@ -113,10 +113,10 @@ where
         &mut self,
         ta: f64,
         tb: f64,
-        voltage: &[f64; MAX_CHANNELS],
-        starts: &mut [SegmentStart; MAX_CHANNELS],
+        voltage: &[f64; MAX_THRUSTERS],
+        starts: &mut [SegmentStart; MAX_THRUSTERS],
         tank: &TankOverPeriod,
-        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_THRUSTERS],
     ) -> Result<(), SimulationError> {
         if tb <= ta {
             return Ok(());

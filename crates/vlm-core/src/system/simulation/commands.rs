@@ -2,7 +2,7 @@
 //! and their isolation, and the allocation of the attitude law's torque.
 
 use super::{
-    ActiveAttitude, AttitudeResponse, Command, Const, DimMin, Engine, EulerZyx, Fault, MAX_CHANNELS,
+    ActiveAttitude, AttitudeResponse, Command, Const, DimMin, Engine, EulerZyx, Fault, MAX_THRUSTERS,
     Observer, PlungerHold, STEP_MEMORY_SLOTS, ThrustPi, Thruster, ValveStep, Vector3, model, quaternion,
 };
 
@@ -26,11 +26,11 @@ where
                     self.open_valve_steps.clear();
                     self.torque_cmd_n_m = Vector3::zeros();
                     self.unmet_torque_n_m = Vector3::zeros();
-                    self.thrust_ref_n = [0.0; MAX_CHANNELS];
-                    let mut d = [0.0; MAX_CHANNELS];
+                    self.thrust_ref_n = [0.0; MAX_THRUSTERS];
+                    let mut d = [0.0; MAX_THRUSTERS];
                     d[..duty.len()].copy_from_slice(duty);
                     self.open_loop_duty = Some(d);
-                    self.pis = [ThrustPi::new(self.scenario.valve_control); MAX_CHANNELS];
+                    self.pis = [ThrustPi::new(self.scenario.valve_control); MAX_THRUSTERS];
                     observer.event(t, &format!("open-loop duty {duty:?}"));
                 }
                 &Command::Fault { thruster, fault, isolated, .. } => {

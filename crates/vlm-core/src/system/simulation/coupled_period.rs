@@ -2,7 +2,7 @@
 //! the reference partitioned stepping is measured against.
 
 use super::{
-    Const, DimMin, Engine, Held, MAX_CHANNELS, Model, Observer, SimulationError, TANK_LIQUID, model,
+    Const, DimMin, Engine, Held, MAX_THRUSTERS, Model, Observer, SimulationError, TANK_LIQUID, model,
 };
 
 impl<const C: usize> Engine<C>
@@ -16,7 +16,7 @@ where
         t0: f64,
         t1: f64,
         edges: &[(f64, usize)],
-        mut voltage: [f64; MAX_CHANNELS],
+        mut voltage: [f64; MAX_THRUSTERS],
         dry_at_s: f64,
         observer: &mut dyn Observer,
     ) -> Result<(), SimulationError> {

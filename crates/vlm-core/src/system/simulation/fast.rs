@@ -51,7 +51,7 @@ use serde::Serialize;
 
 use super::{Engine, PerChannel};
 use crate::control::HeaterDrive;
-use crate::system::model::{self, CH_STATES, CHANNEL_STRIDE, MAX_CHANNELS, ch, channel_absolute_tolerance};
+use crate::system::model::{self, CH_STATES, CHANNEL_STRIDE, MAX_THRUSTERS, ch, channel_absolute_tolerance};
 use crate::valve::PlungerMode;
 
 /// Integrated periods per channel and regime that the fit is made of.
@@ -116,7 +116,7 @@ pub const START_BOUND: f64 = 30.0;
 /// window's newest period.
 pub const HEATER_BOUND: f64 = 1e-5;
 /// The accuracy fast stepping promises for the total impulse, relative (issue 13's
-/// contract; tested against exact stepping on four scenarios in `tests/fast.rs`).
+/// contract; tested against exact stepping on the scenarios of `tests/fast.rs`).
 pub const CONTRACT_IMPULSE: f64 = 1e-4;
 /// The one-period error of the impulse increment, relative, that the chain limit is
 /// controlled to: half of the accuracy contract's `1e-4` of the total impulse.
@@ -358,14 +358,14 @@ where
         }
         debug_assert!(C >= CH_STATES);
         Self {
-            windows: Box::new([[Window::EMPTY; REGIMES]; MAX_CHANNELS]),
-            chain: [0; MAX_CHANNELS],
-            limit: [FIRST_CHAIN; MAX_CHANNELS],
-            leverage: [LEVERAGE_FACTOR; MAX_CHANNELS],
+            windows: Box::new([[Window::EMPTY; REGIMES]; MAX_THRUSTERS]),
+            chain: [0; MAX_THRUSTERS],
+            limit: [FIRST_CHAIN; MAX_THRUSTERS],
+            leverage: [LEVERAGE_FACTOR; MAX_THRUSTERS],
             atol,
             rtol,
-            impulse_scale: [0.0; MAX_CHANNELS],
-            mass_scale: [[0.0; 2]; MAX_CHANNELS],
+            impulse_scale: [0.0; MAX_THRUSTERS],
+            mass_scale: [[0.0; 2]; MAX_THRUSTERS],
             summary: FastSummary::default(),
         }
     }
@@ -373,8 +373,8 @@ where
     /// A command starts a transient: every channel checks its fit after one period again,
     /// within the first trust region.
     pub(super) fn restart_chains(&mut self) {
-        self.limit = [FIRST_CHAIN; MAX_CHANNELS];
-        self.leverage = [LEVERAGE_FACTOR; MAX_CHANNELS];
+        self.limit = [FIRST_CHAIN; MAX_THRUSTERS];
+        self.leverage = [LEVERAGE_FACTOR; MAX_THRUSTERS];
     }
 
     /// Forgets channel `c`'s periods (its physics changed, or it stopped following a twin).

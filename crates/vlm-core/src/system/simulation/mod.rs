@@ -13,7 +13,7 @@
 //!    PWM falling edges `t_k + D_c / f_PWM`. No step straddles an edge, and the integrator
 //!    forgets its derivative (FSAL) at each edge, where the right-hand side jumps.
 //!
-//! **Partitioned stepping.** Within a period the four channels interact only through the
+//! **Partitioned stepping.** Within a period the channels interact only through the
 //! tank pressure, which changes by about 1e-5 relative per period. Each channel therefore
 //! has its own integrator (state [`ChannelVector`]: valve, chamber, quadratures and the
 //! propellant drawn), its own events and its own step size, with the tank pressure linear in
@@ -38,7 +38,7 @@ use super::body::BodyStepper;
 use super::channel::Channel;
 use super::coupled::CoupledStepper;
 use super::model::{
-    self, CH_STATES, CH_STATES_ENERGY, ChannelHeld, CurrentReference, Held, MAX_CHANNELS, Model, Mounting,
+    self, CH_STATES, CH_STATES_ENERGY, ChannelHeld, CurrentReference, Held, MAX_THRUSTERS, Model, Mounting,
     Sample, State, TANK_LIQUID, ch,
 };
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
@@ -66,7 +66,7 @@ use fast::FastStepping;
 pub use fast::{CONTRACT_IMPULSE, FastSummary};
 
 /// Per-channel storage of fixed capacity (the first `n` entries are used).
-type PerChannel<T> = [T; MAX_CHANNELS];
+type PerChannel<T> = [T; MAX_THRUSTERS];
 
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -318,7 +318,7 @@ where
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
         let layout = model.layout();
         let mut engine = Self {
-            pis: [ThrustPi::new(s.valve_control); MAX_CHANNELS],
+            pis: [ThrustPi::new(s.valve_control); MAX_THRUSTERS],
             initial_propellant_kg: model.propellant_total_kg(&y),
             scenario: s,
             model,
@@ -329,7 +329,7 @@ where
             n_periods,
             f_pwm_hz,
             steppers: vec![stepper; n],
-            energy_j: [[0.0; 4]; MAX_CHANNELS],
+            energy_j: [[0.0; 4]; MAX_THRUSTERS],
             peak_electrical_power_w: 0.0,
             body_stepper: BodyStepper::new(ip.rtol, ip.atol_scale, STEPS_PER_SEGMENT),
             coupled: (ip.coupling == Coupling::Coupled).then(|| {
@@ -341,20 +341,20 @@ where
                     STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64),
                 )
             }),
-            step_memory: [[None; STEP_MEMORY_SLOTS]; MAX_CHANNELS],
+            step_memory: [[None; STEP_MEMORY_SLOTS]; MAX_THRUSTERS],
             tank_draw_rate_kg_s: 0.0,
             tank_dry_at_s: None,
             next_command: 0,
             attitude_target: None,
-            thrust_ref_n: [0.0; MAX_CHANNELS],
+            thrust_ref_n: [0.0; MAX_THRUSTERS],
             open_loop_duty: None,
             torque_cmd_n_m: Vector3::zeros(),
             unmet_torque_n_m: Vector3::zeros(),
             allocator,
-            isolated: [false; MAX_CHANNELS],
-            heater_pi: [HeaterPi::default(); MAX_CHANNELS],
-            duty: [0.0; MAX_CHANNELS],
-            modes: [PlungerMode::Seated; MAX_CHANNELS],
+            isolated: [false; MAX_THRUSTERS],
+            heater_pi: [HeaterPi::default(); MAX_THRUSTERS],
+            duty: [0.0; MAX_THRUSTERS],
+            modes: [PlungerMode::Seated; MAX_THRUSTERS],
             events_located: 0,
             record_every,
             valve_steps: Vec::new(),
@@ -363,7 +363,7 @@ where
             active_attitude: None,
             max_total_thrust_n: 0.0,
             sample: Sample::default(),
-            parameter_class: [0; MAX_CHANNELS],
+            parameter_class: [0; MAX_THRUSTERS],
             shared_channel_periods: 0,
             fast: (ip.stepping == Stepping::Fast
                 && ip.coupling == Coupling::Partitioned
@@ -637,13 +637,13 @@ where
         let n = self.n;
         let voltage = self.voltages_at_start();
         // Falling edges, sorted; a duty of 0 has no on-time, a duty of 1 no edge.
-        let mut edges = [(f64::INFINITY, 0usize); MAX_CHANNELS];
+        let mut edges = [(f64::INFINITY, 0usize); MAX_THRUSTERS];
         for (c, (e, &d)) in edges.iter_mut().zip(&self.duty).take(n).enumerate() {
             let te = t0 + d * period_s;
             *e = (if d > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
         }
         // Each channel's own falling edge (infinite: none this period).
-        let mut falls = [f64::INFINITY; MAX_CHANNELS];
+        let mut falls = [f64::INFINITY; MAX_THRUSTERS];
         for (f, e) in falls.iter_mut().zip(&edges).take(n) {
             *f = e.0;
         }
@@ -663,8 +663,8 @@ where
             dry_at_s: if m_tank0 > 0.0 { dry_at_s } else { f64::NEG_INFINITY },
         };
         let lay = self.model.layout();
-        let mut impulse0 = [0.0; MAX_CHANNELS];
-        let mut yc = [SVector::<f64, C>::zeros(); MAX_CHANNELS];
+        let mut impulse0 = [0.0; MAX_THRUSTERS];
+        let mut yc = [SVector::<f64, C>::zeros(); MAX_THRUSTERS];
         for c in 0..n {
             impulse0[c] = self.y[lay.impulse(c)];
             yc[c] = Model::channel_vector(lay, &self.y, c);
@@ -749,7 +749,7 @@ where
         &mut self,
         t0: f64,
         t1: f64,
-        impulse0: &[f64; MAX_CHANNELS],
+        impulse0: &[f64; MAX_THRUSTERS],
     ) -> Result<(), SimulationError> {
         let dt = t1 - t0;
         if dt <= 0.0 {

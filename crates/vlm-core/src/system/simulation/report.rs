@@ -2,7 +2,7 @@
 //! energy summary and the run summary.
 
 use super::{
-    CH_STATES, Channel, Const, DimMin, EnergySummary, Engine, MAX_CHANNELS, Observer, RunSummary,
+    CH_STATES, Channel, Const, DimMin, EnergySummary, Engine, MAX_THRUSTERS, Observer, RunSummary,
     STANDARD_GRAVITY_M_S2, State, TANK_LIQUID, ThrusterEnergy, model, quaternion,
 };
 
@@ -10,7 +10,7 @@ impl<const C: usize> Engine<C>
 where
     Const<C>: DimMin<Const<C>, Output = Const<C>>,
 {
-    pub(super) fn update_metrics(&mut self, t: f64, thrust: &[f64; MAX_CHANNELS]) {
+    pub(super) fn update_metrics(&mut self, t: f64, thrust: &[f64; MAX_THRUSTERS]) {
         for &i in &self.open_valve_steps {
             let s = &mut self.valve_steps[i];
             let f = thrust[s.channel];
@@ -49,8 +49,8 @@ where
         observer.sample(&self.sample);
     }
 
-    pub(super) fn voltages_at_start(&self) -> [f64; MAX_CHANNELS] {
-        let mut v = [0.0; MAX_CHANNELS];
+    pub(super) fn voltages_at_start(&self) -> [f64; MAX_THRUSTERS] {
+        let mut v = [0.0; MAX_THRUSTERS];
         for (c, chan) in self.model.channels().iter().enumerate() {
             // An open coil takes no voltage (and its current reference stays at 0 exactly).
             if self.duty[c] > 0.0 && !chan.faults.coil_open {
@@ -60,7 +60,7 @@ where
         v
     }
 
-    pub(super) fn fill_sample(&mut self, t: f64, voltages: &[f64; MAX_CHANNELS]) {
+    pub(super) fn fill_sample(&mut self, t: f64, voltages: &[f64; MAX_THRUSTERS]) {
         let mut d = State::zeros();
         let mut sample = self.sample;
         let feeds = self.tank_dry_at_s.is_none_or(|t_dry| t < t_dry);

@@ -16,7 +16,7 @@ use nalgebra::{Const, DimMin, SVector};
 
 use super::{Engine, PerChannel};
 use crate::integrators::Stats;
-use crate::system::model::MAX_CHANNELS;
+use crate::system::model::MAX_THRUSTERS;
 
 /// No earlier channel to copy.
 pub(super) const NONE: usize = usize::MAX;
@@ -33,7 +33,7 @@ where
     /// Per channel, the first channel of equal parameters (itself if none before it).
     /// Computed when the run is set up and whenever a fault changes a channel.
     pub(super) fn parameter_classes(&self) -> PerChannel<usize> {
-        let mut class = [0; MAX_CHANNELS];
+        let mut class = [0; MAX_THRUSTERS];
         for (c, k) in class.iter_mut().enumerate().take(self.n) {
             *k = (0..c).find(|&o| self.model.channel(o) == self.model.channel(c)).unwrap_or(c);
         }
@@ -42,8 +42,8 @@ where
 
     /// Per channel, an earlier channel whose period this one repeats ([`NONE`]: integrate
     /// it). `yc` are the start vectors.
-    pub(super) fn period_sources(&self, yc: &[SVector<f64, C>; MAX_CHANNELS]) -> PerChannel<usize> {
-        let mut source = [NONE; MAX_CHANNELS];
+    pub(super) fn period_sources(&self, yc: &[SVector<f64, C>; MAX_THRUSTERS]) -> PerChannel<usize> {
+        let mut source = [NONE; MAX_THRUSTERS];
         for c in 1..self.n {
             let class = self.parameter_class[c];
             if class == c {
@@ -71,7 +71,7 @@ where
         &mut self,
         c: usize,
         s: usize,
-        yc: &mut [SVector<f64, C>; MAX_CHANNELS],
+        yc: &mut [SVector<f64, C>; MAX_THRUSTERS],
         work: Stats,
         events: u64,
     ) {
