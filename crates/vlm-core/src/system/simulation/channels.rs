@@ -2,11 +2,13 @@
 //! through its own edges (or in lock-step where PWM edges are recorded), stopping at every
 //! plunger and chamber event.
 
+use super::channel_run::ChannelRun;
 use super::{
     CH_STATES, CH_STATES_ENERGY, ChannelHeld, Const, CurrentReference, DimMin, Engine, IntegrationError,
     MAX_THRUSTERS, Observer, PlungerMode, SVector, SegmentStart, SimulationError, Stats, Stepper,
     TANK_LIQUID, TankOverPeriod, Valve, ch, event_slot, model, sharing,
 };
+use crate::system::channel::Channel;
 
 impl<const C: usize> Engine<C>
 where
@@ -41,7 +43,7 @@ where
             if self.try_replay(c, &mut yc[c], tank.p0_pa) {
                 continue;
             }
-            let (stats0, events0) = (self.steppers[c].stats(), self.events_located);
+            let (stats0, events0) = (self.channels[c].stepper.stats(), self.events_located);
             let te = falls[c];
             if te.is_finite() {
                 self.integrate_channel_named(c, SegmentStart::Period, t0, te, voltage[c], tank, &mut yc[c])?;
@@ -49,7 +51,7 @@ where
             } else {
                 self.integrate_channel_named(c, SegmentStart::Period, t0, t1, voltage[c], tank, &mut yc[c])?;
             }
-            work[c] = self.steppers[c].stats().since(stats0);
+            work[c] = self.channels[c].stepper.stats().since(stats0);
             events[c] = self.events_located - events0;
             self.record_exact(c, &start, &yc[c], tank.p0_pa, events[c]);
         }
@@ -100,7 +102,7 @@ where
             self.model.store_channel_vector(&mut self.y, c, v);
             if C > CH_STATES {
                 for k in 0..4 {
-                    self.energy_j[c][k] = v[ch::HEATER_ENERGY + k];
+                    self.channels[c].energy_j[k] = v[ch::HEATER_ENERGY + k];
                 }
             }
             drawn += v[ch::DRAWN];
@@ -154,13 +156,10 @@ where
         self.integrate_channel(c, start, ta, tb, voltage_v, tank, y).map_err(name)
     }
 
-    /// One channel over `[ta, tb]`, stopping at every event (plunger lift-off and
-    /// touch-down, the kinks of the chamber model) to switch its plunger mode and restart
-    /// its integrator there. `y` is in physical coordinates; each segment is integrated
-    /// with the coil current relative to the closed form of [`CurrentReference`] started
-    /// at the segment's beginning.
+    /// [`integrate_channel`] of channel `c`: its run-time state, its model channel and the
+    /// engine's event counter.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn integrate_channel(
+    fn integrate_channel(
         &mut self,
         c: usize,
         start: SegmentStart,
@@ -170,7 +169,38 @@ where
         tank: &TankOverPeriod,
         y: &mut SVector<f64, C>,
     ) -> Result<(), IntegrationError> {
-        let chan = self.model.channel(c);
+        let segment = Segment { start, ta, tb, voltage_v, tank };
+        integrate_channel(&mut self.channels[c], self.model.channel(c), &mut self.events_located, &segment, y)
+    }
+}
+
+/// A segment of one channel's period: from `ta` to `tb` at the coil voltage `voltage_v`, the
+/// tank as given, started by `start`.
+struct Segment<'a> {
+    start: SegmentStart,
+    ta: f64,
+    tb: f64,
+    voltage_v: f64,
+    tank: &'a TankOverPeriod,
+}
+
+/// One channel over a segment, stopping at every event (plunger lift-off and touch-down, the
+/// kinks of the chamber model) to switch its plunger mode and restart its integrator there;
+/// `events_located` counts them. `y` is in physical coordinates; each segment is integrated
+/// with the coil current relative to the closed form of [`CurrentReference`] started at the
+/// segment's beginning.
+fn integrate_channel<const C: usize>(
+    run: &mut ChannelRun<C>,
+    chan: &Channel,
+    events_located: &mut u64,
+    segment: &Segment<'_>,
+    y: &mut SVector<f64, C>,
+) -> Result<(), IntegrationError>
+where
+    Const<C>: DimMin<Const<C>, Output = Const<C>>,
+{
+    {
+        let Segment { start, ta, tb, voltage_v, tank } = *segment;
         let held = |mode: Option<PlungerMode>, current: CurrentReference| ChannelHeld {
             channel: chan,
             voltage_v,
@@ -190,7 +220,7 @@ where
             project_onto_stops(&chan.valve, y);
             Ok::<(), IntegrationError>(())
         };
-        let stepper = &mut self.steppers[c];
+        let stepper = &mut run.stepper;
         // A new reference changes the integration variable: the stored derivative is stale.
         stepper.discontinuity();
         if !stepper.locates_events() {
@@ -201,7 +231,7 @@ where
         let mut slot = start.memory_slot();
         // Bound the number of events in one segment: a chattering contact must not stall.
         for _ in 0..1000 {
-            if let Some(h) = slot.and_then(|k| self.step_memory[c][k]) {
+            if let Some(h) = slot.and_then(|k| run.step_memory[k]) {
                 stepper.set_proposal(h);
             }
             let cref = CurrentReference::new(&chan.valve, t, y, voltage_v);
@@ -212,15 +242,15 @@ where
             let mut z = cref.to_deviation(t, y);
             let hit = stepper.advance_until(&sys, t, tb, &mut z, &events)?;
             if let (Some(k), Some(h)) = (slot, stepper.first_step()) {
-                self.step_memory[c][k] = Some(h);
+                run.step_memory[k] = Some(h);
             }
             let Some(te) = hit else {
                 *y = cref.to_physical(tb, &z);
-                self.modes[c] = mode;
+                run.mode = mode;
                 return Ok(());
             };
             *y = cref.to_physical(te, &z);
-            self.events_located += 1;
+            *events_located += 1;
             t = te;
             stepper.discontinuity();
             project_onto_stops(&chan.valve, y);
@@ -229,7 +259,7 @@ where
         }
         // Too many events: finish the segment with the mode inferred at each evaluation.
         unlocated(stepper, t, y)?;
-        self.modes[c] = classify(&held(None, CurrentReference::NONE), tb, y);
+        run.mode = classify(&held(None, CurrentReference::NONE), tb, y);
         Ok(())
     }
 }

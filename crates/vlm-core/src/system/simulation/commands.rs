@@ -26,11 +26,13 @@ where
                     self.open_valve_steps.clear();
                     self.torque_cmd_n_m = Vector3::zeros();
                     self.unmet_torque_n_m = Vector3::zeros();
-                    self.thrust_ref_n = [0.0; MAX_THRUSTERS];
                     let mut d = [0.0; MAX_THRUSTERS];
                     d[..duty.len()].copy_from_slice(duty);
                     self.open_loop_duty = Some(d);
-                    self.pis = [ThrustPi::new(self.scenario.valve_control); MAX_THRUSTERS];
+                    for run in &mut self.channels {
+                        run.thrust_ref_n = 0.0;
+                        run.pi = ThrustPi::new(self.scenario.valve_control);
+                    }
                     observer.event(t, &format!("open-loop duty {duty:?}"));
                 }
                 &Command::Fault { thruster, fault, isolated, .. } => {
@@ -51,19 +53,21 @@ where
                     self.unmet_torque_n_m = Vector3::zeros();
                     self.open_valve_steps.clear();
                     for (c, f) in thrust_n.iter().enumerate() {
-                        if (*f - self.thrust_ref_n[c]).abs() > 0.0 {
+                        if (*f - self.channels[c].thrust_ref_n).abs() > 0.0 {
                             self.open_valve_steps.push(self.valve_steps.len());
                             self.valve_steps.push(ValveStep {
                                 at_s: t,
                                 channel: c,
-                                from_n: self.thrust_ref_n[c],
+                                from_n: self.channels[c].thrust_ref_n,
                                 to_n: *f,
                                 rise_time_s: None,
                                 overshoot: 0.0,
                             });
                         }
                     }
-                    self.thrust_ref_n[..thrust_n.len()].copy_from_slice(thrust_n);
+                    for (run, &f) in self.channels.iter_mut().zip(thrust_n) {
+                        run.thrust_ref_n = f;
+                    }
                     observer.event(t, &format!("thrust command {thrust_n:?} N"));
                 }
                 &Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
@@ -138,9 +142,9 @@ where
             }
             Fault::SeatLeak { gap_m } => chan.faults.leak_gap_m = gap_m,
         }
-        self.steppers[c].discontinuity();
-        self.step_memory[c] = [None; STEP_MEMORY_SLOTS];
-        self.parameter_class = self.parameter_classes();
+        self.channels[c].stepper.discontinuity();
+        self.channels[c].step_memory = [None; STEP_MEMORY_SLOTS];
+        self.set_parameter_classes();
         if let Some(f) = self.fast.as_mut() {
             f.forget(c);
         }
@@ -148,11 +152,15 @@ where
 
     /// Takes thruster `c` out of the allocation (fault detection and isolation): its limit
     /// becomes 0, and the allocator is rebuilt by least squares (the closed form needs all
-    /// four thrusters). At command time only, not in the periods between.
+    /// thrusters the paper's layout has). At command time only, not in the periods between.
     pub(super) fn isolate(&mut self, c: usize) {
-        self.isolated[c] = true;
+        self.channels[c].isolated = true;
+        let mut isolated = [false; MAX_THRUSTERS];
+        for (i, run) in isolated.iter_mut().zip(&self.channels) {
+            *i = run.isolated;
+        }
         // Valid columns and limits (checked with the scenario): least squares takes any.
-        if let Ok(a) = self.scenario.allocator_without(&self.isolated[..self.n]) {
+        if let Ok(a) = self.scenario.allocator_without(&isolated[..self.n]) {
             self.allocator = a;
         }
     }
@@ -160,7 +168,14 @@ where
     /// The thrust references for the commanded torque, and the torque left unmet.
     pub(super) fn allocate(&mut self) {
         let n = self.n;
-        let outcome = self.allocator.allocate(&self.torque_cmd_n_m, &mut self.thrust_ref_n[..n]);
+        let mut thrust_n = [0.0; MAX_THRUSTERS];
+        for (f, run) in thrust_n.iter_mut().zip(&self.channels) {
+            *f = run.thrust_ref_n;
+        }
+        let outcome = self.allocator.allocate(&self.torque_cmd_n_m, &mut thrust_n[..n]);
+        for (run, &f) in self.channels.iter_mut().zip(&thrust_n) {
+            run.thrust_ref_n = f;
+        }
         self.unmet_torque_n_m = outcome.unmet_torque_n_m;
     }
 }

@@ -75,7 +75,7 @@ where
                 position_m: self.y[model::channel_index(c, model::channel::POSITION)],
                 current_a: self.y[model::channel_index(c, model::channel::CURRENT)],
             };
-            self.modes[c] = chan.valve.classify(&vs, &inputs);
+            self.channels[c].mode = chan.valve.classify(&vs, &inputs);
         }
         self.tank_draw_rate_kg_s = (m_tank0 - self.y[TANK_LIQUID]) / (t1 - t0);
         self.check_finite(t1)

@@ -685,7 +685,7 @@ where
             return false;
         }
         let heater = self.model.channel(c).heater;
-        let x = FastStepping::<C>::inputs(self.duty[c], p_tank_pa, yc);
+        let x = FastStepping::<C>::inputs(self.channels[c].duty, p_tank_pa, yc);
         let Some((increment, mode, _)) = fast.predict(c, &x, &heater, fast.leverage[c]) else { return false };
         let (pos, l, v) = (model::channel::POSITION, model::channel::LIQUID, model::channel::VAPOUR);
         let stroke = self.model.channel(c).valve.params().stroke_m;
@@ -721,7 +721,7 @@ where
                 + increment[ch::LOSS_ENERGY]
                 + increment[ch::PROPELLANT_ENERGY];
         }
-        self.modes[c] = mode;
+        self.channels[c].mode = mode;
         fast.windows[c][regime(x[0])].last_duty = x[0];
         fast.chain[c] += 1;
         fast.summary.replayed_channel_periods += 1;
@@ -737,7 +737,8 @@ where
         p_tank_pa: f64,
         events: u64,
     ) {
-        let (duty, heater, mode) = (self.duty[c], self.model.channel(c).heater, self.modes[c]);
+        let (duty, heater, mode) =
+            (self.channels[c].duty, self.model.channel(c).heater, self.channels[c].mode);
         if let Some(fast) = self.fast.as_mut() {
             fast.record(c, start, end, duty, p_tank_pa, heater, mode, events);
         }

@@ -22,10 +22,14 @@
 //! body is advanced once per period under the period's mean torque, `B` times the impulse
 //! increments over the period (so the torque impulse is exact).
 //!
-//! **Files.** This one: the engine's state, its set-up, the period loop (`step_period`,
-//! `integrate_period` with the tank running dry, `integrate_period_with`), the body's step
-//! and the public [`Simulation`]. `commands.rs`: commands, faults, isolation, allocation.
-//! `channels.rs`: the channels over a period in partitioned stepping. `coupled_period.rs`:
+//! **Files.** This one: the engine's shared state (tank, body, allocation, clock,
+//! recorder), its set-up, the period loop (`step_period`, `integrate_period` with the tank
+//! running dry, `integrate_period_with`), the body's step and the public [`Simulation`].
+//! `channel_run.rs`: one channel at run time (`ChannelRun`: its PI loops, reference, duty,
+//! isolation, sharing class, integrator and step memory, plunger mode, energy accounts), one
+//! per thruster in storage allocated at set-up. `commands.rs`: commands, faults,
+//! isolation, allocation. `channels.rs`: the channels over a period in partitioned stepping
+//! (one channel's segment is a function of its `&mut ChannelRun`). `coupled_period.rs`:
 //! the coupled reference's period. `sharing.rs`: identical channels' shared periods.
 //! `fast.rs`: fast stepping (docs/model.md §10c). `report.rs`: metrics, samples, summaries.
 
@@ -44,7 +48,7 @@ use super::model::{
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, EnergySummary, RunSummary, ThrusterEnergy, ValveStep};
 use crate::attitude::{Allocator, EulerZyx, RigidBody, quaternion};
-use crate::control::{HeaterDrive, HeaterPi, ThrustPi};
+use crate::control::{HeaterDrive, ThrustPi};
 use crate::faults::{Fault, PlungerHold};
 use crate::integrators::{IntegrationError, Stats, Tolerances};
 use crate::scenario::{Command, Coupling, Scenario, ScenarioError, Stepping};
@@ -53,6 +57,7 @@ use crate::thruster::Thruster;
 use crate::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 use crate::valve::{PlungerMode, Valve};
 
+mod channel_run;
 mod channels;
 mod commands;
 mod coupled_period;
@@ -62,6 +67,7 @@ mod sharing;
 
 use report::heat_capacity_j_k;
 
+use channel_run::ChannelRun;
 use fast::FastStepping;
 pub use fast::{CONTRACT_IMPULSE, FastSummary};
 
@@ -172,11 +178,9 @@ impl TankOverPeriod {
 #[derive(Clone)]
 struct PeriodSnapshot<const C: usize> {
     y: State,
-    steppers: Vec<Stepper<C>>,
+    /// The channels; [`ChannelRun::restore_period`] takes back what a period changes.
+    channels: Vec<ChannelRun<C>>,
     coupled: Option<CoupledStepper>,
-    energy_j: PerChannel<[f64; 4]>,
-    step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
-    modes: PerChannel<PlungerMode>,
     events_located: u64,
     shared_channel_periods: u64,
     tank_draw_rate_kg_s: f64,
@@ -203,30 +207,20 @@ struct Engine<const C: usize> {
     period_index: u64,
     n_periods: u64,
     f_pwm_hz: f64,
-    pis: PerChannel<ThrustPi>,
-    /// One integrator per channel (partitioned stepping).
-    steppers: Vec<Stepper<C>>,
-    /// With energy accounting (`C` = [`CH_STATES_ENERGY`]): per channel the heater, coil,
-    /// loss and propellant energies so far, J (the last four components of its vector).
-    energy_j: PerChannel<[f64; 4]>,
+    /// The channels at run time, one per thruster (allocated once, here).
+    channels: Vec<ChannelRun<C>>,
     /// The largest mean electrical power (heaters and coils) over one PWM period, W.
     peak_electrical_power_w: f64,
     /// The rigid body's integrator (error-controlled, after the channels each period).
     body_stepper: BodyStepper,
     /// With `integrator.coupling = "coupled"`: one integrator of the whole state.
     coupled: Option<CoupledStepper>,
-    /// Per channel, the first step size that succeeded after each kind of segment start
-    /// the last time it occurred ([`SegmentStart`], [`event_slot`]): the PWM loop repeats
-    /// itself, so last period's step after (say) the falling edge is the best first guess
-    /// for this period's.
-    step_memory: PerChannel<[Option<f64>; STEP_MEMORY_SLOTS]>,
     /// Propellant drawn from the tank per second over the last period, kg/s.
     tank_draw_rate_kg_s: f64,
     /// When the tank ran out of liquid, s (`None`: it has not).
     tank_dry_at_s: Option<f64>,
     next_command: usize,
     attitude_target: Option<Vector4<f64>>,
-    thrust_ref_n: PerChannel<f64>,
     /// Open-loop duties, when a duty command is active.
     open_loop_duty: Option<PerChannel<f64>>,
     torque_cmd_n_m: Vector3<f64>,
@@ -234,13 +228,6 @@ struct Engine<const C: usize> {
     unmet_torque_n_m: Vector3<f64>,
     /// Torque to thrusts ([`crate::attitude::allocation`]).
     allocator: Allocator,
-    /// The sampled heater controllers' states (`heater_drive.mode = "pi"`).
-    heater_pi: PerChannel<HeaterPi>,
-    /// Thrusters taken out of the allocation by an isolated fault.
-    isolated: PerChannel<bool>,
-    duty: PerChannel<f64>,
-    /// Plunger modes (hybrid state of the valves).
-    modes: PerChannel<PlungerMode>,
     /// Events located so far.
     events_located: u64,
     record_every: u64,
@@ -252,8 +239,6 @@ struct Engine<const C: usize> {
     active_attitude: Option<ActiveAttitude>,
     max_total_thrust_n: f64,
     sample: Sample,
-    /// Per channel, the first channel with equal parameters ([`sharing`]).
-    parameter_class: PerChannel<usize>,
     /// Channel periods taken from an identical channel instead of integrated ([`sharing`]).
     shared_channel_periods: u64,
     /// Period replay (`integrator.stepping = "fast"`, [`fast`]).
@@ -318,7 +303,7 @@ where
         let n_periods = (s.duration_s * f_pwm_hz).ceil() as u64;
         let layout = model.layout();
         let mut engine = Self {
-            pis: [ThrustPi::new(s.valve_control); MAX_THRUSTERS],
+            channels: vec![ChannelRun::new(ThrustPi::new(s.valve_control), stepper); n],
             initial_propellant_kg: model.propellant_total_kg(&y),
             scenario: s,
             model,
@@ -328,8 +313,6 @@ where
             period_index: 0,
             n_periods,
             f_pwm_hz,
-            steppers: vec![stepper; n],
-            energy_j: [[0.0; 4]; MAX_THRUSTERS],
             peak_electrical_power_w: 0.0,
             body_stepper: BodyStepper::new(ip.rtol, ip.atol_scale, STEPS_PER_SEGMENT),
             coupled: (ip.coupling == Coupling::Coupled).then(|| {
@@ -341,20 +324,14 @@ where
                     STEPS_PER_SEGMENT.max((2.0 / (f_pwm_hz * ip.max_step_s)).ceil() as u64),
                 )
             }),
-            step_memory: [[None; STEP_MEMORY_SLOTS]; MAX_THRUSTERS],
             tank_draw_rate_kg_s: 0.0,
             tank_dry_at_s: None,
             next_command: 0,
             attitude_target: None,
-            thrust_ref_n: [0.0; MAX_THRUSTERS],
             open_loop_duty: None,
             torque_cmd_n_m: Vector3::zeros(),
             unmet_torque_n_m: Vector3::zeros(),
             allocator,
-            isolated: [false; MAX_THRUSTERS],
-            heater_pi: [HeaterPi::default(); MAX_THRUSTERS],
-            duty: [0.0; MAX_THRUSTERS],
-            modes: [PlungerMode::Seated; MAX_THRUSTERS],
             events_located: 0,
             record_every,
             valve_steps: Vec::new(),
@@ -363,7 +340,6 @@ where
             active_attitude: None,
             max_total_thrust_n: 0.0,
             sample: Sample::default(),
-            parameter_class: [0; MAX_THRUSTERS],
             shared_channel_periods: 0,
             fast: (ip.stepping == Stepping::Fast
                 && ip.coupling == Coupling::Partitioned
@@ -371,7 +347,7 @@ where
                 .then(|| FastStepping::new(ip.rtol, ip.atol_scale)),
             replay_this_period: false,
         };
-        engine.parameter_class = engine.parameter_classes();
+        engine.set_parameter_classes();
         Ok(engine)
     }
 
@@ -429,7 +405,7 @@ where
     pub fn stats(&self) -> Stats {
         let body = std::iter::once(self.body_stepper.stats())
             .chain(self.coupled.as_ref().map(CoupledStepper::stats));
-        self.steppers.iter().map(Stepper::stats).chain(body).fold(Stats::default(), Stats::plus)
+        self.channels.iter().map(|r| r.stepper.stats()).chain(body).fold(Stats::default(), Stats::plus)
     }
 
     /// Runs to the end (or until the observer stops it), then returns the summary.
@@ -483,7 +459,8 @@ where
             if let HeaterDrive::Pi { supply_voltage_v, .. } = law {
                 let t_k = self.y[model::channel_index(c, model::channel::CHIP_TEMPERATURE)];
                 let chan = self.model.channel_mut(c);
-                let power_w = self.heater_pi[c].sample(&law, &chan.thruster.params().heater, t_k, period_s);
+                let power_w =
+                    self.channels[c].heater_pi.sample(&law, &chan.thruster.params().heater, t_k, period_s);
                 chan.heater = HeaterDrive::LimitedPower { power_w, supply_voltage_v };
             }
         }
@@ -492,17 +469,18 @@ where
         let p_tank = self.model.tank_pressure_pa(&self.y);
         for c in 0..self.n {
             if let Some(d) = self.open_loop_duty {
-                self.duty[c] = d[c];
+                self.channels[c].duty = d[c];
                 continue;
             }
             let nominal = &self.nominal[c];
             let supply = nominal.valve.params().supply_voltage_v;
             let ff = if self.scenario.valve_control.model_feedforward {
-                supply * nominal.feedforward_duty(self.thrust_ref_n[c], p_tank)
+                supply * nominal.feedforward_duty(self.channels[c].thrust_ref_n, p_tank)
             } else {
                 0.0
             };
-            self.duty[c] = self.pis[c].sample(self.thrust_ref_n[c], thrust[c], ff, period_s, supply).duty;
+            let run = &mut self.channels[c];
+            run.duty = run.pi.sample(run.thrust_ref_n, thrust[c], ff, period_s, supply).duty;
         }
         self.update_metrics(t0, &thrust);
         self.max_total_thrust_n = self.max_total_thrust_n.max(thrust[..self.n].iter().sum());
@@ -602,11 +580,8 @@ where
     fn snapshot(&self) -> PeriodSnapshot<C> {
         PeriodSnapshot {
             y: self.y,
-            energy_j: self.energy_j,
-            steppers: self.steppers.clone(),
+            channels: self.channels.clone(),
             coupled: self.coupled.clone(),
-            step_memory: self.step_memory,
-            modes: self.modes,
             events_located: self.events_located,
             shared_channel_periods: self.shared_channel_periods,
             tank_draw_rate_kg_s: self.tank_draw_rate_kg_s,
@@ -615,11 +590,10 @@ where
 
     fn restore(&mut self, s: &PeriodSnapshot<C>) {
         self.y = s.y;
-        self.energy_j = s.energy_j;
-        self.steppers.clone_from(&s.steppers);
+        for (run, from) in self.channels.iter_mut().zip(&s.channels) {
+            run.restore_period(from);
+        }
         self.coupled.clone_from(&s.coupled);
-        self.step_memory = s.step_memory;
-        self.modes = s.modes;
         self.events_located = s.events_located;
         self.shared_channel_periods = s.shared_channel_periods;
         self.tank_draw_rate_kg_s = s.tank_draw_rate_kg_s;
@@ -638,7 +612,8 @@ where
         let voltage = self.voltages_at_start();
         // Falling edges, sorted; a duty of 0 has no on-time, a duty of 1 no edge.
         let mut edges = [(f64::INFINITY, 0usize); MAX_THRUSTERS];
-        for (c, (e, &d)) in edges.iter_mut().zip(&self.duty).take(n).enumerate() {
+        for (c, (e, run)) in edges.iter_mut().zip(&self.channels).take(n).enumerate() {
+            let d = run.duty;
             let te = t0 + d * period_s;
             *e = (if d > 0.0 && te < t1 { te } else { f64::INFINITY }, c);
         }
@@ -670,23 +645,23 @@ where
             yc[c] = Model::channel_vector(lay, &self.y, c);
             if C > CH_STATES {
                 for k in 0..4 {
-                    yc[c][ch::HEATER_ENERGY + k] = self.energy_j[c][k];
+                    yc[c][ch::HEATER_ENERGY + k] = self.channels[c].energy_j[k];
                 }
             }
         }
         // The voltages switched on at t0 and the tank model changed: every channel restarts.
-        for st in &mut self.steppers {
-            st.discontinuity();
+        for run in &mut self.channels {
+            run.stepper.discontinuity();
         }
         if self.scenario.recorder.pwm_edges {
             self.integrate_channels_lockstep(t0, t1, edges, voltage, &tank, &mut yc, m_tank0, observer)?;
         } else {
             self.integrate_channels_own_edges(t0, t1, &falls, &voltage, &tank, &mut yc)?;
         }
-        let electrical0_j: f64 = self.energy_j[..n].iter().map(|e| e[0] + e[1]).sum();
+        let electrical0_j: f64 = self.channels.iter().map(|r| r.energy_j[0] + r.energy_j[1]).sum();
         self.sync_channels(&yc, m_tank0);
         if C > CH_STATES {
-            let electrical1_j: f64 = self.energy_j[..n].iter().map(|e| e[0] + e[1]).sum();
+            let electrical1_j: f64 = self.channels.iter().map(|r| r.energy_j[0] + r.energy_j[1]).sum();
             self.peak_electrical_power_w =
                 self.peak_electrical_power_w.max((electrical1_j - electrical0_j) / (t1 - t0));
         }

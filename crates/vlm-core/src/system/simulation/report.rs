@@ -2,8 +2,8 @@
 //! energy summary and the run summary.
 
 use super::{
-    CH_STATES, Channel, Const, DimMin, EnergySummary, Engine, MAX_THRUSTERS, Observer, RunSummary,
-    STANDARD_GRAVITY_M_S2, State, TANK_LIQUID, ThrusterEnergy, model, quaternion,
+    CH_STATES, Channel, Const, DimMin, EnergySummary, Engine, MAX_THRUSTERS, Observer, PlungerMode,
+    RunSummary, STANDARD_GRAVITY_M_S2, State, TANK_LIQUID, ThrusterEnergy, model, quaternion,
 };
 
 impl<const C: usize> Engine<C>
@@ -49,11 +49,20 @@ where
         observer.sample(&self.sample);
     }
 
+    /// The channels' plunger modes, as the model's evaluation takes them.
+    pub(super) fn modes(&self) -> [PlungerMode; MAX_THRUSTERS] {
+        let mut modes = [PlungerMode::Seated; MAX_THRUSTERS];
+        for (m, run) in modes.iter_mut().zip(&self.channels) {
+            *m = run.mode;
+        }
+        modes
+    }
+
     pub(super) fn voltages_at_start(&self) -> [f64; MAX_THRUSTERS] {
         let mut v = [0.0; MAX_THRUSTERS];
         for (c, chan) in self.model.channels().iter().enumerate() {
             // An open coil takes no voltage (and its current reference stays at 0 exactly).
-            if self.duty[c] > 0.0 && !chan.faults.coil_open {
+            if self.channels[c].duty > 0.0 && !chan.faults.coil_open {
                 v[c] = chan.valve.params().supply_voltage_v;
             }
         }
@@ -64,12 +73,13 @@ where
         let mut d = State::zeros();
         let mut sample = self.sample;
         let feeds = self.tank_dry_at_s.is_none_or(|t_dry| t < t_dry);
-        self.model.evaluate(&self.y, voltages, Some(&self.modes), feeds, &mut d, Some(&mut sample));
+        let modes = self.modes();
+        self.model.evaluate(&self.y, voltages, Some(&modes), feeds, &mut d, Some(&mut sample));
         sample.time_s = t;
         sample.time_ns = Self::time_ns(t);
         for c in 0..self.n {
-            sample.channel_samples[c].thrust_command_n = self.thrust_ref_n[c];
-            sample.channel_samples[c].duty = self.duty[c];
+            sample.channel_samples[c].thrust_command_n = self.channels[c].thrust_ref_n;
+            sample.channel_samples[c].duty = self.channels[c].duty;
         }
         let target = self.attitude_target.unwrap_or_else(quaternion::identity);
         let e = quaternion::to_euler_zyx(&target);
@@ -99,7 +109,7 @@ where
         let mut thrusters = Vec::with_capacity(self.n);
         let mut worst: f64 = 0.0;
         for (c, chan) in self.model.channels().iter().enumerate() {
-            let [heater, coil, loss, prop] = self.energy_j[c];
+            let [heater, coil, loss, prop] = self.channels[c].energy_j;
             let capacity_j_k = heat_capacity_j_k(chan);
             let t_k = self.y[model::channel_index(c, model::channel::CHIP_TEMPERATURE)];
             let stored = capacity_j_k * (t_k - t0_k);

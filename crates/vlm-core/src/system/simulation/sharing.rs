@@ -30,14 +30,13 @@ impl<const C: usize> Engine<C>
 where
     Const<C>: DimMin<Const<C>, Output = Const<C>>,
 {
-    /// Per channel, the first channel of equal parameters (itself if none before it).
-    /// Computed when the run is set up and whenever a fault changes a channel.
-    pub(super) fn parameter_classes(&self) -> PerChannel<usize> {
-        let mut class = [0; MAX_THRUSTERS];
-        for (c, k) in class.iter_mut().enumerate().take(self.n) {
-            *k = (0..c).find(|&o| self.model.channel(o) == self.model.channel(c)).unwrap_or(c);
+    /// Sets each channel's parameter class: the first channel of equal parameters (itself if
+    /// none before it). When the run is set up and whenever a fault changes a channel.
+    pub(super) fn set_parameter_classes(&mut self) {
+        for c in 0..self.n {
+            let class = (0..c).find(|&o| self.model.channel(o) == self.model.channel(c)).unwrap_or(c);
+            self.channels[c].parameter_class = class;
         }
-        class
     }
 
     /// Per channel, an earlier channel whose period this one repeats ([`NONE`]: integrate
@@ -45,19 +44,20 @@ where
     pub(super) fn period_sources(&self, yc: &[SVector<f64, C>; MAX_THRUSTERS]) -> PerChannel<usize> {
         let mut source = [NONE; MAX_THRUSTERS];
         for c in 1..self.n {
-            let class = self.parameter_class[c];
+            let class = self.channels[c].parameter_class;
             if class == c {
                 continue;
             }
             source[c] = (class..c)
                 .find(|&o| {
+                    let (a, b) = (&self.channels[o], &self.channels[c]);
                     source[o] == NONE
-                        && self.parameter_class[o] == class
-                        && self.duty[o].to_bits() == self.duty[c].to_bits()
+                        && a.parameter_class == class
+                        && a.duty.to_bits() == b.duty.to_bits()
                         && self.model.channel(o).heater == self.model.channel(c).heater
-                        && self.step_memory[o] == self.step_memory[c]
+                        && a.step_memory == b.step_memory
                         && same_vector(&yc[o], &yc[c])
-                        && self.steppers[o].same_course(&self.steppers[c])
+                        && a.stepper.same_course(&b.stepper)
                 })
                 .unwrap_or(NONE);
         }
@@ -77,10 +77,11 @@ where
     ) {
         debug_assert!(s < c);
         yc[c] = yc[s];
-        let (before, after) = self.steppers.split_at_mut(c);
-        after[0].follow(&before[s], work);
-        self.step_memory[c] = self.step_memory[s];
-        self.modes[c] = self.modes[s];
+        let (before, after) = self.channels.split_at_mut(c);
+        let (from, to) = (&before[s], &mut after[0]);
+        to.stepper.follow(&from.stepper, work);
+        to.step_memory = from.step_memory;
+        to.mode = from.mode;
         if let Some(f) = self.fast.as_mut() {
             f.forget(c);
         }
