@@ -12,7 +12,7 @@
 //! | `/tf` | `foxglove.FrameTransform` | `inertial` -> `body`, the body-to-inertial quaternion |
 //! | `/log` | `foxglove.Log` | scenario start, command changes, warnings, failure |
 //!
-//! Floats are rounded to 12 significant digits ([`messages::SIGNIFICANT_DIGITS`]).
+//! Floats are rounded to 12 significant digits ([`messages::payloads::SIGNIFICANT_DIGITS`]).
 //!
 //! Chunks: the log ends a chunk itself once it holds [`CHUNK_BYTES`] of message records
 //! (the `mcap` crate's own target size, whose automatic chunking is turned off) and flushes
