@@ -49,45 +49,18 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 
-from vlm.sensitivity.runs import HOLDING_TOLERANCE, Analysis, Study, analyze, reference_scenario, run_study
-from vlm.sensitivity.sampling import (
-    QUICK_THRUSTER,
-    QUICK_VALVE,
-    THRUSTER_OUTPUTS,
-    THRUSTER_PARAMETERS,
-    VALVE_OUTPUTS,
-    VALVE_PARAMETERS,
-    FloatArray,
-    Output,
-    Parameter,
-    full_factorial,
-)
-from vlm.sensitivity.statistics import WorstCase, rank_correlation
-from vlm.sensitivity.table import PAPER_TABLE_II, PAPER_WORST_CASE, to_json, to_markdown
+from vlm.sensitivity import runs, sampling, statistics, table
+from vlm.sensitivity.runs import *  # noqa: F403 - the package's front: each room's __all__
+from vlm.sensitivity.sampling import *  # noqa: F403
+from vlm.sensitivity.statistics import *  # noqa: F403
+from vlm.sensitivity.table import *  # noqa: F403
 
 __all__ = [
-    "HOLDING_TOLERANCE",
-    "PAPER_TABLE_II",
-    "PAPER_WORST_CASE",
-    "QUICK_THRUSTER",
-    "QUICK_VALVE",
-    "THRUSTER_OUTPUTS",
-    "THRUSTER_PARAMETERS",
-    "VALVE_OUTPUTS",
-    "VALVE_PARAMETERS",
-    "Analysis",
-    "Output",
-    "Parameter",
-    "Study",
-    "WorstCase",
-    "analyze",
-    "full_factorial",
+    *(n for n in sampling.__all__ if n != "FloatArray"),
+    *runs.__all__,
+    *statistics.__all__,
+    *table.__all__,
     "main",
-    "rank_correlation",
-    "reference_scenario",
-    "run_study",
-    "to_json",
-    "to_markdown",
 ]
 
 

@@ -12,19 +12,11 @@ import numpy as np
 import numpy.typing as npt
 
 from vlm._vlm import Scenario, sweep
-from vlm.sensitivity.sampling import (
-    QUICK_THRUSTER,
-    QUICK_VALVE,
-    THRUSTER_OUTPUTS,
-    THRUSTER_PARAMETERS,
-    VALVE_OUTPUTS,
-    VALVE_PARAMETERS,
-    FloatArray,
-    Output,
-    Parameter,
-    full_factorial,
-)
+from vlm.sensitivity import sampling
+from vlm.sensitivity.sampling import FloatArray, Output, Parameter, full_factorial
 from vlm.sensitivity.statistics import WorstCase, rank_correlation, worst_case
+
+__all__ = ["HOLDING_TOLERANCE", "Analysis", "Study", "analyze", "reference_scenario", "run_study"]
 
 # A run "holds the command" when its thrust over the last second is within this fraction of
 # the reference run's.
@@ -43,7 +35,7 @@ def reference_scenario(
     the exhaust velocity uses (``"flow_consistent"``, the default, or ``"saturation"``, the
     paper's literal reading; docs/model.md section 2).
     """
-    every = THRUSTER_PARAMETERS + VALVE_PARAMETERS
+    every = sampling.THRUSTER_PARAMETERS + sampling.VALVE_PARAMETERS
     refs: dict[str, Any] = {p.path: p.reference for p in every}
     base = Scenario.paper().with_overrides(
         {
@@ -191,13 +183,13 @@ def analyze(
     if stepping != "exact":
         scenario = scenario.with_overrides({"integrator.stepping": stepping})
     window = max(0.0, duration_s - 1.0)
-    thruster = THRUSTER_PARAMETERS
-    valve = VALVE_PARAMETERS
+    thruster = sampling.THRUSTER_PARAMETERS
+    valve = sampling.VALVE_PARAMETERS
     if quick:
-        thruster = tuple(p for p in THRUSTER_PARAMETERS if p.symbol in QUICK_THRUSTER)
-        valve = tuple(p for p in VALVE_PARAMETERS if p.symbol in QUICK_VALVE)
+        thruster = tuple(p for p in sampling.THRUSTER_PARAMETERS if p.symbol in sampling.QUICK_THRUSTER)
+        valve = tuple(p for p in sampling.VALVE_PARAMETERS if p.symbol in sampling.QUICK_VALVE)
     t0 = time.perf_counter()
     kw: dict[str, Any] = {"scenario": scenario, "window_start_s": window, "threads": threads, "method": method}
-    th = run_study("thruster", thruster, THRUSTER_OUTPUTS, **kw)
-    va = run_study("valve", valve, VALVE_OUTPUTS, **kw)
+    th = run_study("thruster", thruster, sampling.THRUSTER_OUTPUTS, **kw)
+    va = run_study("valve", valve, sampling.VALVE_OUTPUTS, **kw)
     return Analysis(th, va, scenario, window, time.perf_counter() - t0)

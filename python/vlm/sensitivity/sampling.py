@@ -11,6 +11,19 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "QUICK_THRUSTER",
+    "QUICK_VALVE",
+    "THRUSTER_OUTPUTS",
+    "THRUSTER_PARAMETERS",
+    "VALVE_OUTPUTS",
+    "VALVE_PARAMETERS",
+    "FloatArray",
+    "Output",
+    "Parameter",
+    "full_factorial",
+]
+
 FloatArray = npt.NDArray[np.float64]
 
 

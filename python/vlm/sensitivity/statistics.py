@@ -12,6 +12,8 @@ import numpy.typing as npt
 
 from vlm.sensitivity.sampling import FloatArray, Parameter
 
+__all__ = ["WorstCase", "rank_correlation", "worst_case"]
+
 
 def _average_ranks(a: FloatArray) -> FloatArray:
     """Ranks 1..n, ties sharing their average rank (as scipy.stats.rankdata)."""

@@ -11,6 +11,8 @@ from typing import Any
 from vlm.sensitivity.runs import HOLDING_TOLERANCE, Analysis, Study
 from vlm.sensitivity.sampling import Parameter
 
+__all__ = ["PAPER_TABLE_II", "PAPER_WORST_CASE", "to_json", "to_markdown"]
+
 # Table II of the paper: rank correlations, in the paper's row order.
 PAPER_TABLE_II: dict[str, dict[str, dict[str, float]]] = {
     "thruster": {
