@@ -25,9 +25,10 @@
 
 use nalgebra::SVector;
 
+use super::adaptive::{self, Course, Method};
 use super::{
-    DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, assert_finite_interval, failure,
-    first_non_finite, initial_step, stage_time, too_many_steps,
+    DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, assert_finite_interval, first_non_finite,
+    stage_time,
 };
 
 // Butcher tableau of Dormand & Prince (1980), HNW I, Table II.5.2 ("DOPRI5").
@@ -87,9 +88,6 @@ const FAC_MAX: f64 = 10.0;
 const FACOLD_INIT: f64 = 1e-4;
 /// Floor of that memory (DOPRI5: `FACOLD = MAX(ERR, 1.0D-4)`).
 const FACOLD_MIN: f64 = 1e-4;
-/// A last step up to this factor longer than the proposal is taken rather than leaving
-/// a sliver (DOPRI5).
-const STRETCH: f64 = 1.01;
 
 /// One accepted DOPRI5 step and its continuous extension of order 4.
 ///
@@ -157,14 +155,6 @@ impl<const N: usize> DenseOutput<N> for DenseStep<N> {
     }
 }
 
-/// The derivative at the end of the last call (first stage of the next step).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Fsal<const N: usize> {
-    t_s: f64,
-    y: SVector<f64, N>,
-    f: SVector<f64, N>,
-}
-
 /// Adaptive Dormand-Prince 5(4) integrator (see the [module](self) documentation).
 ///
 /// Keeps the step-size proposal, the PI controller's memory and the FSAL derivative
@@ -179,57 +169,46 @@ pub struct Dopri5<const N: usize> {
     pub tol: Tolerances<N>,
     /// Counters, summed over calls.
     pub stats: Stats,
-    h_next_s: Option<f64>,
-    /// The proposal after the first accepted step of the last call.
-    first_step_s: Option<f64>,
+    /// The step-size proposal, the first step's proposal and the FSAL derivative.
+    course: Course<N>,
     /// `facold^BETA`, the PI controller's memory of the last accepted error
     /// (`facold = max(err, 1e-4)`, DOPRI5), kept raised to its power so that a step costs
     /// one `ln` and two `exp` instead of two `powf`.
     facold_beta: f64,
-    fsal: Option<Fsal<N>>,
 }
 
 impl<const N: usize> Dopri5<N> {
     /// A fresh integrator with tolerances `tol`.
     #[must_use]
     pub fn new(tol: Tolerances<N>) -> Self {
-        Self {
-            tol,
-            stats: Stats::default(),
-            h_next_s: None,
-            first_step_s: None,
-            facold_beta: FACOLD_INIT.powf(BETA),
-            fsal: None,
-        }
+        Self { tol, stats: Stats::default(), course: Course::default(), facold_beta: FACOLD_INIT.powf(BETA) }
     }
 
     /// Forgets the step-size proposal, the controller memory and the FSAL derivative
     /// (after a discontinuity of the right-hand side). The counters are kept.
     pub fn reset(&mut self) {
-        self.h_next_s = None;
+        self.course.h_next_s = None;
         self.facold_beta = FACOLD_INIT.powf(BETA);
-        self.fsal = None;
+        self.course.invalidate_derivative();
     }
 
     /// Forgets only the FSAL derivative: the next call re-evaluates `f(t0, y0)` but keeps
     /// the step-size proposal.
     pub fn invalidate_derivative(&mut self) {
-        self.fsal = None;
+        self.course.invalidate_derivative();
     }
 
     /// The step size (magnitude, s) the next call will try first, if known.
     pub fn proposed_step_s(&self) -> Option<f64> {
-        self.h_next_s
+        self.course.h_next_s
     }
 
     /// Whether `other` continues exactly as `self` from the same state: everything but the
     /// counters is equal (tolerances, proposal, controller memory, FSAL derivative).
     #[must_use]
     pub fn same_course(&self, other: &Self) -> bool {
-        self.h_next_s == other.h_next_s
-            && self.first_step_s == other.first_step_s
+        self.course == other.course
             && self.facold_beta.to_bits() == other.facold_beta.to_bits()
-            && self.fsal == other.fsal
             && self.tol == other.tol
     }
 
@@ -243,13 +222,13 @@ impl<const N: usize> Dopri5<N> {
 
     /// Replaces the step size the next call tries first (`None`: estimate one).
     pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
-        self.h_next_s = h_s;
+        self.course.h_next_s = h_s;
     }
 
     /// The step size the controller proposed after the first accepted step of the last
     /// call (magnitude, s), if that step was not cut short to land on the interval end.
     pub fn first_step_s(&self) -> Option<f64> {
-        self.first_step_s
+        self.course.first_step_s
     }
 
     /// Integrates `y` from `t0_s` to `t1_s` (backwards if `t1_s < t0_s`).
@@ -352,7 +331,7 @@ impl<const N: usize> Dopri5<N> {
         assert_finite_interval(t0_s, t1_s);
         assert!(n_steps > 0, "integrate_fixed needs at least one step");
         let mut k = [SVector::<f64, N>::zeros(); 7];
-        k[0] = self.derivative_at(sys, t0_s, y)?;
+        k[0] = self.course.derivative_at(sys, t0_s, y, &mut self.stats)?;
         let h = (t1_s - t0_s) / n_steps as f64;
         let mut y_new = SVector::zeros();
         let mut err = SVector::zeros();
@@ -371,37 +350,10 @@ impl<const N: usize> Dopri5<N> {
             *y = y_new;
             k[0] = k[6];
         }
-        self.fsal = Some(Fsal { t_s: t1_s, y: *y, f: k[0] });
+        self.course.keep_derivative(t1_s, y, &k[0]);
         Ok(())
     }
 
-    /// `f(t0, y)`: the stored FSAL derivative if it belongs to exactly this point, else a
-    /// new evaluation. Checks `y` and `f` for finiteness.
-    fn derivative_at<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0_s: f64,
-        y: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, IntegrationError> {
-        if let Some((component, value)) = first_non_finite(y) {
-            return Err(IntegrationError::NonFinite { time_s: t0_s, component, value });
-        }
-        if let Some(fsal) = &self.fsal
-            && fsal.t_s == t0_s
-            && fsal.y == *y
-        {
-            return Ok(fsal.f);
-        }
-        let mut f = SVector::zeros();
-        sys.rhs(t0_s, y, &mut f);
-        self.stats.rhs_evaluations += 1;
-        if let Some((component, value)) = first_non_finite(&f) {
-            return Err(IntegrationError::NonFinite { time_s: t0_s, component, value });
-        }
-        Ok(f)
-    }
-
-    #[allow(clippy::too_many_lines)]
     fn run<S: OdeSystem<N>, F: FnMut(&DenseStep<N>) -> bool, const DENSE: bool>(
         &mut self,
         sys: &S,
@@ -410,113 +362,106 @@ impl<const N: usize> Dopri5<N> {
         y: &mut SVector<f64, N>,
         observer: &mut F,
     ) -> Result<Option<DenseStep<N>>, IntegrationError> {
-        assert_finite_interval(t0_s, t1_s);
-        let mut k = [SVector::<f64, N>::zeros(); 7];
-        k[0] = self.derivative_at(sys, t0_s, y)?;
-        if t1_s == t0_s {
-            return Ok(None);
-        }
-        let tol = self.tol;
-        let dir = (t1_s - t0_s).signum();
-        self.first_step_s = None;
-        let mut h_abs = match self.h_next_s {
-            Some(h) => h,
-            None => initial_step(sys, &tol, t0_s, t1_s, y, &k[0], 5, &mut self.stats),
+        let mut method = Dopri5Step {
+            k: [SVector::zeros(); 7],
+            y_new: SVector::zeros(),
+            err: SVector::zeros(),
+            facold_beta: &mut self.facold_beta,
         };
-        let mut t = t0_s;
-        let mut rejected = false;
-        let mut worst_component = 0;
-        // Set when the last rejection was for non-finite values: an underflow is then
-        // reported as what it is, a state or derivative that cannot be evaluated.
-        let mut non_finite: Option<(usize, f64)> = None;
-        let mut y_new = SVector::zeros();
-        let mut err = SVector::zeros();
-        let mut attempts: u64 = 0;
-        loop {
-            let remaining = (t1_s - t).abs();
-            let mut h_try = h_abs.min(tol.max_step_s);
-            if attempts == tol.max_steps {
-                return Err(too_many_steps(t, attempts, h_try, worst_component, y));
-            }
-            attempts += 1;
-            // A step that would reach t1 in floating point is the last one, even when the
-            // remaining span exceeds the step bound by a rounding error (otherwise the next
-            // iteration would face a zero-length remainder).
-            let t_reached = t + dir * h_try;
-            let reaches = if dir > 0.0 { t_reached >= t1_s } else { t_reached <= t1_s };
-            let last = reaches || (remaining <= STRETCH * h_try && remaining <= tol.max_step_s);
-            if last {
-                h_try = remaining;
-            } else if h_try < tol.min_step_s {
-                return Err(failure(t, h_try, worst_component, y, non_finite));
-            }
-            let h = dir * h_try;
-            let t_new = if last { t1_s } else { t + h };
-            if t_new == t {
-                return Err(failure(t, h_try, worst_component, y, non_finite));
-            }
-            attempt(sys, t, h, t_new, y, &mut k, &mut y_new, &mut err, &mut self.stats);
-            let se = tol.scaled_error(&err, y, &y_new);
-            worst_component = se.worst_component;
-            let e = se.rms;
-            if e <= 1.0 {
-                // Accepted (a NaN error compares false and is rejected below).
-                // err^EXPO1 and (next step's) max(err, 1e-4)^BETA from one logarithm.
-                let ln_e = e.ln();
-                let fac11 = (EXPO1 * ln_e).exp();
-                let fac = (fac11 / self.facold_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                let mut h_new = h_try / fac;
-                if self.first_step_s.is_none() && !last {
-                    // The controller's proposal after the first step (a landing step is cut
-                    // to the interval and says nothing about the step size).
-                    self.first_step_s = Some(h_new);
-                }
-                if rejected {
-                    h_new = h_new.min(h_try);
-                }
-                self.facold_beta = (BETA * ln_e.max(FACOLD_MIN.ln())).exp();
-                rejected = false;
-                self.stats.accepted_steps += 1;
-                let mut stopped = None;
-                if DENSE {
-                    let step = DenseStep::new(t, t_new, h, y, &y_new, &k);
-                    if observer(&step) {
-                        stopped = Some(step);
-                    }
-                }
-                *y = y_new;
-                k[0] = k[6];
-                t = t_new;
-                if let Some(step) = stopped {
-                    self.h_next_s = Some(h_new.min(tol.max_step_s));
-                    self.fsal = Some(Fsal { t_s: t, y: *y, f: k[0] });
-                    return Ok(Some(step));
-                }
-                if last {
-                    // A landing step shorter than the proposal says little about the
-                    // proposal: keep it unless even the short step was hard.
-                    let keep = if h_new >= h_try { h_new.max(h_abs) } else { h_new };
-                    self.h_next_s = Some(keep.min(tol.max_step_s));
-                    break;
-                }
-                h_abs = h_new.min(tol.max_step_s);
-            } else {
-                self.stats.rejected_steps += 1;
-                rejected = true;
-                non_finite =
-                    [&y_new, &k[1], &k[2], &k[3], &k[4], &k[5], &k[6]].into_iter().find_map(first_non_finite);
-                h_abs = if e.is_finite() {
-                    h_try / (e.powf(EXPO1) / SAFETY).min(1.0 / FAC_MIN)
-                } else {
-                    h_try * FAC_MIN
-                };
-                if h_abs < tol.min_step_s {
-                    return Err(failure(t, h_abs, worst_component, y, non_finite));
-                }
-            }
-        }
-        self.fsal = Some(Fsal { t_s: t1_s, y: *y, f: k[0] });
-        Ok(None)
+        adaptive::run::<N, S, _, F, DENSE>(
+            &mut self.course,
+            &self.tol,
+            &mut self.stats,
+            &mut method,
+            sys,
+            t0_s,
+            t1_s,
+            y,
+            observer,
+        )
+    }
+}
+
+/// A step of the method under [`adaptive::run`]: the stages `k` (`k[0]` the derivative at
+/// the start, `k[6]` at the end), the new state and the error estimate, and the PI
+/// controller's memory.
+struct Dopri5Step<'a, const N: usize> {
+    k: [SVector<f64, N>; 7],
+    y_new: SVector<f64, N>,
+    err: SVector<f64, N>,
+    facold_beta: &'a mut f64,
+}
+
+impl<const N: usize, S: OdeSystem<N>> Method<N, S> for Dopri5Step<'_, N> {
+    type Dense = DenseStep<N>;
+    const INITIAL_STEP_ORDER: i32 = 5;
+
+    #[inline]
+    fn set_start_derivative(&mut self, f: SVector<f64, N>) {
+        self.k[0] = f;
+    }
+
+    #[inline]
+    fn start_derivative(&self) -> &SVector<f64, N> {
+        &self.k[0]
+    }
+
+    #[inline]
+    fn attempt(
+        &mut self,
+        sys: &S,
+        t: f64,
+        h: f64,
+        t_new: f64,
+        y: &SVector<f64, N>,
+        _tol: &Tolerances<N>,
+        stats: &mut Stats,
+    ) -> Result<bool, IntegrationError> {
+        attempt(sys, t, h, t_new, y, &mut self.k, &mut self.y_new, &mut self.err, stats);
+        Ok(true)
+    }
+
+    #[inline]
+    fn y_new(&self) -> &SVector<f64, N> {
+        &self.y_new
+    }
+
+    #[inline]
+    fn error(&self) -> &SVector<f64, N> {
+        &self.err
+    }
+
+    #[inline]
+    fn first_non_finite_stage(&self) -> Option<(usize, f64)> {
+        let k = &self.k;
+        [&self.y_new, &k[1], &k[2], &k[3], &k[4], &k[5], &k[6]].into_iter().find_map(first_non_finite)
+    }
+
+    #[inline]
+    fn dense(&self, t: f64, t_new: f64, h: f64, y: &SVector<f64, N>) -> DenseStep<N> {
+        DenseStep::new(t, t_new, h, y, &self.y_new, &self.k)
+    }
+
+    #[inline]
+    fn advance(&mut self) {
+        self.k[0] = self.k[6];
+    }
+
+    #[inline]
+    fn accepted_step(&mut self, e: f64, h_try: f64, after_rejection: bool) -> (f64, f64) {
+        // err^EXPO1 and (next step's) max(err, 1e-4)^BETA from one logarithm.
+        let ln_e = e.ln();
+        let fac11 = (EXPO1 * ln_e).exp();
+        let fac = (fac11 / *self.facold_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+        let proposal = h_try / fac;
+        let h_new = if after_rejection { proposal.min(h_try) } else { proposal };
+        *self.facold_beta = (BETA * ln_e.max(FACOLD_MIN.ln())).exp();
+        (proposal, h_new)
+    }
+
+    #[inline]
+    fn rejected_step(&self, e: f64, h_try: f64, _singular: bool) -> f64 {
+        if e.is_finite() { h_try / (e.powf(EXPO1) / SAFETY).min(1.0 / FAC_MIN) } else { h_try * FAC_MIN }
     }
 }
 

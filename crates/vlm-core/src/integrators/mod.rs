@@ -7,10 +7,15 @@
 //! - [`rk4`]: classical fixed-step Runge-Kutta of order 4.
 //! - [`dopri5`]: Dormand & Prince 5(4) with PI step-size control and dense output.
 //! - [`rosenbrock`]: an L-stable linearly implicit method for the stiff paths.
+//!
+//! The two error-controlled methods run under one driver (`adaptive`: the step loop, the
+//! landing on the end, the FSAL derivative, event following, rejections, the step budget);
+//! each is a `Method` there (trial step, error estimate, dense output, controller).
 
 use nalgebra::{SMatrix, SVector};
 use thiserror::Error;
 
+mod adaptive;
 pub mod dopri5;
 pub mod events;
 pub mod rk4;

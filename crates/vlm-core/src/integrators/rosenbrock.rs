@@ -50,9 +50,10 @@
 
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 
+use super::adaptive::{self, Course, Method};
 use super::{
-    DenseOutput, IntegrationError, Jacobian, OdeSystem, Stats, Tolerances, assert_finite_interval, failure,
-    first_non_finite, initial_step, stage_time, too_many_steps,
+    DenseOutput, IntegrationError, Jacobian, OdeSystem, Stats, Tolerances, assert_finite_interval,
+    first_non_finite, stage_time,
 };
 
 /// `d = 1 / (2 + sqrt 2)` (Shampine & Reichelt 1997, Section 3.1).
@@ -67,9 +68,6 @@ const FAC_MIN: f64 = 0.2;
 const FAC_MAX: f64 = 5.0;
 /// Step reduction after a singular iteration matrix.
 const FAC_SINGULAR: f64 = 0.5;
-/// A last step up to this factor longer than the proposal is taken rather than leaving
-/// a sliver.
-const STRETCH: f64 = 1.01;
 
 /// Where a Jacobian is wanted: the step start and what is known there.
 #[derive(Debug, Clone, Copy)]
@@ -225,14 +223,6 @@ impl<const N: usize> DenseOutput<N> for RosenbrockDenseStep<N> {
     }
 }
 
-/// The derivative at the end of the last call (first stage of the next step).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Fsal<const N: usize> {
-    t_s: f64,
-    y: SVector<f64, N>,
-    f: SVector<f64, N>,
-}
-
 /// Adaptive Rosenbrock-W 2(3) integrator for stiff problems (`ode23s`; see the
 /// [module](self) documentation).
 ///
@@ -250,10 +240,8 @@ pub struct Rosenbrock23<const N: usize> {
     pub tol: Tolerances<N>,
     /// Counters, summed over calls.
     pub stats: Stats,
-    h_next_s: Option<f64>,
-    /// The proposal after the first accepted step of the last call.
-    first_step_s: Option<f64>,
-    fsal: Option<Fsal<N>>,
+    /// The step-size proposal, the first step's proposal and the FSAL derivative.
+    course: Course<N>,
 }
 
 impl<const N: usize> Rosenbrock23<N> {
@@ -265,35 +253,32 @@ impl<const N: usize> Rosenbrock23<N> {
     /// A fresh integrator with tolerances `tol`.
     #[must_use]
     pub fn new(tol: Tolerances<N>) -> Self {
-        Self { tol, stats: Stats::default(), h_next_s: None, first_step_s: None, fsal: None }
+        Self { tol, stats: Stats::default(), course: Course::default() }
     }
 
     /// Forgets the step-size proposal and the FSAL derivative (after a discontinuity of
     /// the right-hand side). The counters are kept.
     pub fn reset(&mut self) {
-        self.h_next_s = None;
-        self.fsal = None;
+        self.course.h_next_s = None;
+        self.course.invalidate_derivative();
     }
 
     /// Forgets only the FSAL derivative: the next call re-evaluates `f(t0, y0)` but keeps
     /// the step-size proposal.
     pub fn invalidate_derivative(&mut self) {
-        self.fsal = None;
+        self.course.invalidate_derivative();
     }
 
     /// The step size (magnitude, s) the next call will try first, if known.
     pub fn proposed_step_s(&self) -> Option<f64> {
-        self.h_next_s
+        self.course.h_next_s
     }
 
     /// Whether `other` continues exactly as `self` from the same state: everything but the
     /// counters is equal (tolerances, proposal, FSAL derivative).
     #[must_use]
     pub fn same_course(&self, other: &Self) -> bool {
-        self.h_next_s == other.h_next_s
-            && self.first_step_s == other.first_step_s
-            && self.fsal == other.fsal
-            && self.tol == other.tol
+        self.course == other.course && self.tol == other.tol
     }
 
     /// Takes over `other`'s course (everything but the counters), adding `work` to the
@@ -306,13 +291,13 @@ impl<const N: usize> Rosenbrock23<N> {
 
     /// Replaces the step size the next call tries first (`None`: estimate one).
     pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
-        self.h_next_s = h_s;
+        self.course.h_next_s = h_s;
     }
 
     /// The step size the controller proposed after the first accepted step of the last
     /// call (magnitude, s), if that step was not cut short to land on the interval end.
     pub fn first_step_s(&self) -> Option<f64> {
-        self.first_step_s
+        self.course.first_step_s
     }
 }
 
@@ -432,7 +417,6 @@ where
         self.run(sys, &FiniteDifference, t0_s, t1_s, y, &mut stop)
     }
 
-    #[allow(clippy::too_many_lines)]
     fn run<S, J, F>(
         &mut self,
         sys: &S,
@@ -447,126 +431,25 @@ where
         J: JacobianStrategy<N, S>,
         F: FnMut(&RosenbrockDenseStep<N>) -> bool,
     {
-        assert_finite_interval(t0_s, t1_s);
-        let mut f0 = self.derivative_at(sys, t0_s, y)?;
-        if t1_s == t0_s {
-            return Ok(None);
-        }
-        let tol = self.tol;
-        let dir = (t1_s - t0_s).signum();
-        self.first_step_s = None;
-        let mut h_abs = match self.h_next_s {
-            Some(h) => h,
-            None => initial_step(sys, &tol, t0_s, t1_s, y, &f0, 3, &mut self.stats),
+        let mut method = RosenbrockStep {
+            jacobian,
+            current: false,
+            f0: SVector::zeros(),
+            jac: SMatrix::zeros(),
+            dfdt: SVector::zeros(),
+            st: Stages::default(),
         };
-        let mut t = t0_s;
-        let mut rejected = false;
-        let mut jacobian_current = false;
-        let mut worst_component = 0;
-        let mut non_finite: Option<(usize, f64)> = None;
-        let mut jac = SMatrix::<f64, N, N>::zeros();
-        let mut dfdt = SVector::<f64, N>::zeros();
-        let mut st = Stages::<N>::default();
-        let mut attempts: u64 = 0;
-        loop {
-            let remaining = (t1_s - t).abs();
-            let mut h_try = h_abs.min(tol.max_step_s);
-            if attempts == tol.max_steps {
-                return Err(too_many_steps(t, attempts, h_try, worst_component, y));
-            }
-            attempts += 1;
-            // A step that would reach t1 in floating point is the last one, even when the
-            // remaining span exceeds the step bound by a rounding error (otherwise the next
-            // iteration would face a zero-length remainder).
-            let t_reached = t + dir * h_try;
-            let reaches = if dir > 0.0 { t_reached >= t1_s } else { t_reached <= t1_s };
-            let last = reaches || (remaining <= STRETCH * h_try && remaining <= tol.max_step_s);
-            if last {
-                h_try = remaining;
-            } else if h_try < tol.min_step_s {
-                return Err(failure(t, h_try, worst_component, y, non_finite));
-            }
-            let h = dir * h_try;
-            let t_new = if last { t1_s } else { t + h };
-            if t_new == t {
-                return Err(failure(t, h_try, worst_component, y, non_finite));
-            }
-            if !jacobian_current {
-                self.linearise(sys, jacobian, t, y, &f0, h, &mut jac, &mut dfdt)?;
-                jacobian_current = true;
-            }
-            let outcome = attempt(sys, t, h, t_new, y, &f0, &jac, &dfdt, &mut st, &mut self.stats);
-            let (e, singular) = match outcome {
-                Attempt::Done => {
-                    let se = tol.scaled_error(&st.err, y, &st.y_new);
-                    worst_component = se.worst_component;
-                    (se.rms, false)
-                }
-                Attempt::Singular => (f64::INFINITY, true),
-            };
-            if e <= 1.0 {
-                let mut fac = (SAFETY * e.powf(-1.0 / 3.0)).clamp(FAC_MIN, FAC_MAX);
-                if self.first_step_s.is_none() && !last {
-                    // The controller's proposal after the first step (a landing step is cut
-                    // to the interval and says nothing about the step size).
-                    self.first_step_s = Some(h_try * fac);
-                }
-                if rejected {
-                    fac = fac.min(1.0);
-                }
-                let h_new = h_try * fac;
-                rejected = false;
-                self.stats.accepted_steps += 1;
-                let step = RosenbrockDenseStep {
-                    t_old_s: t,
-                    t_new_s: t_new,
-                    h_s: h,
-                    y: *y,
-                    k1: st.k1,
-                    k2: st.k2,
-                    y_new: st.y_new,
-                };
-                let stop = observer(&step);
-                *y = st.y_new;
-                f0 = st.f2;
-                t = t_new;
-                jacobian_current = false;
-                if stop {
-                    self.h_next_s = Some(h_new.min(tol.max_step_s));
-                    self.fsal = Some(Fsal { t_s: t, y: *y, f: f0 });
-                    return Ok(Some(step));
-                }
-                if last {
-                    let keep = if h_new >= h_try { h_new.max(h_abs) } else { h_new };
-                    self.h_next_s = Some(keep.min(tol.max_step_s));
-                    break;
-                }
-                h_abs = h_new.min(tol.max_step_s);
-            } else {
-                self.stats.rejected_steps += 1;
-                rejected = true;
-                non_finite = if singular {
-                    None
-                } else {
-                    [&st.y_new, &st.k1, &st.k2, &st.k3, &st.f1, &st.f2].into_iter().find_map(first_non_finite)
-                };
-                h_abs = if singular {
-                    h_try * FAC_SINGULAR
-                } else if e.is_finite() {
-                    h_try * (SAFETY * e.powf(-1.0 / 3.0)).max(FAC_MIN)
-                } else {
-                    h_try * FAC_MIN
-                };
-                if h_abs < tol.min_step_s {
-                    if singular {
-                        return Err(IntegrationError::SingularMatrix { time_s: t, step_s: h });
-                    }
-                    return Err(failure(t, h_abs, worst_component, y, non_finite));
-                }
-            }
-        }
-        self.fsal = Some(Fsal { t_s: t1_s, y: *y, f: f0 });
-        Ok(None)
+        adaptive::run::<N, S, _, F, true>(
+            &mut self.course,
+            &self.tol,
+            &mut self.stats,
+            &mut method,
+            sys,
+            t0_s,
+            t1_s,
+            y,
+            observer,
+        )
     }
 
     /// Integrates with `n_steps` equal steps and no error control (for convergence and
@@ -601,7 +484,7 @@ where
     {
         assert_finite_interval(t0_s, t1_s);
         assert!(n_steps > 0, "integrate_fixed needs at least one step");
-        let mut f0 = self.derivative_at(sys, t0_s, y)?;
+        let mut f0 = self.course.derivative_at(sys, t0_s, y, &mut self.stats)?;
         let h = (t1_s - t0_s) / n_steps as f64;
         let mut jac = SMatrix::<f64, N, N>::zeros();
         let mut dfdt = SVector::<f64, N>::zeros();
@@ -610,7 +493,7 @@ where
             let t = t0_s + i as f64 * h;
             let t_new = if i + 1 == n_steps { t1_s } else { t0_s + (i + 1) as f64 * h };
             let h_i = t_new - t;
-            self.linearise(sys, jacobian, t, y, &f0, h_i, &mut jac, &mut dfdt)?;
+            linearise(sys, jacobian, &self.tol, &mut self.stats, t, y, &f0, h_i, &mut jac, &mut dfdt)?;
             if let Attempt::Singular =
                 attempt(sys, t, h_i, t_new, y, &f0, &jac, &dfdt, &mut st, &mut self.stats)
             {
@@ -634,62 +517,143 @@ where
             *y = st.y_new;
             f0 = st.f2;
         }
-        self.fsal = Some(Fsal { t_s: t1_s, y: *y, f: f0 });
+        self.course.keep_derivative(t1_s, y, &f0);
         Ok(())
     }
+}
 
-    /// `f(t0, y)`: the stored FSAL derivative if it belongs to exactly this point, else a
-    /// new evaluation. Checks `y` and `f` for finiteness.
-    fn derivative_at<S: OdeSystem<N>>(
-        &mut self,
-        sys: &S,
-        t0_s: f64,
-        y: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, IntegrationError> {
-        if let Some((component, value)) = first_non_finite(y) {
-            return Err(IntegrationError::NonFinite { time_s: t0_s, component, value });
+/// Evaluates `J` and `T` at the step start and checks them for finiteness.
+#[allow(clippy::too_many_arguments)]
+fn linearise<const N: usize, S: OdeSystem<N>, J: JacobianStrategy<N, S>>(
+    sys: &S,
+    jacobian: &J,
+    tol: &Tolerances<N>,
+    stats: &mut Stats,
+    t_s: f64,
+    y: &SVector<f64, N>,
+    f0: &SVector<f64, N>,
+    h_s: f64,
+    jac: &mut SMatrix<f64, N, N>,
+    dfdt: &mut SVector<f64, N>,
+) -> Result<(), IntegrationError> {
+    let at = LinearisationPoint { t_s, y, f: f0, h_s, tol };
+    stats.rhs_evaluations += jacobian.evaluate(sys, &at, jac, dfdt);
+    stats.jacobian_evaluations += 1;
+    for (idx, v) in jac.iter().enumerate() {
+        if !v.is_finite() {
+            // Column-major storage: the row is the component of f.
+            return Err(IntegrationError::NonFinite { time_s: t_s, component: idx % N, value: *v });
         }
-        if let Some(fsal) = &self.fsal
-            && fsal.t_s == t0_s
-            && fsal.y == *y
-        {
-            return Ok(fsal.f);
-        }
-        let mut f = SVector::zeros();
-        sys.rhs(t0_s, y, &mut f);
-        self.stats.rhs_evaluations += 1;
-        if let Some((component, value)) = first_non_finite(&f) {
-            return Err(IntegrationError::NonFinite { time_s: t0_s, component, value });
-        }
-        Ok(f)
+    }
+    if let Some((component, value)) = first_non_finite(dfdt) {
+        return Err(IntegrationError::NonFinite { time_s: t_s, component, value });
+    }
+    Ok(())
+}
+
+/// A step of the method under [`adaptive::run`]: the Jacobian strategy, the linearisation at
+/// the step start (made once per accepted step, reused by its rejected trials), the
+/// derivative at the start and the stages.
+struct RosenbrockStep<'a, const N: usize, J> {
+    jacobian: &'a J,
+    /// Whether `jac` and `dfdt` belong to the current step start.
+    current: bool,
+    f0: SVector<f64, N>,
+    jac: SMatrix<f64, N, N>,
+    dfdt: SVector<f64, N>,
+    st: Stages<N>,
+}
+
+impl<const N: usize, S, J> Method<N, S> for RosenbrockStep<'_, N, J>
+where
+    S: OdeSystem<N>,
+    J: JacobianStrategy<N, S>,
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
+    type Dense = RosenbrockDenseStep<N>;
+    const INITIAL_STEP_ORDER: i32 = 3;
+
+    #[inline]
+    fn set_start_derivative(&mut self, f: SVector<f64, N>) {
+        self.f0 = f;
     }
 
-    /// Evaluates `J` and `T` at the step start and checks them for finiteness.
-    #[allow(clippy::too_many_arguments)]
-    fn linearise<S: OdeSystem<N>, J: JacobianStrategy<N, S>>(
+    #[inline]
+    fn start_derivative(&self) -> &SVector<f64, N> {
+        &self.f0
+    }
+
+    #[inline]
+    fn attempt(
         &mut self,
         sys: &S,
-        jacobian: &J,
-        t_s: f64,
+        t: f64,
+        h: f64,
+        t_new: f64,
         y: &SVector<f64, N>,
-        f0: &SVector<f64, N>,
-        h_s: f64,
-        jac: &mut SMatrix<f64, N, N>,
-        dfdt: &mut SVector<f64, N>,
-    ) -> Result<(), IntegrationError> {
-        let at = LinearisationPoint { t_s, y, f: f0, h_s, tol: &self.tol };
-        self.stats.rhs_evaluations += jacobian.evaluate(sys, &at, jac, dfdt);
-        self.stats.jacobian_evaluations += 1;
-        for (idx, v) in jac.iter().enumerate() {
-            if !v.is_finite() {
-                // Column-major storage: the row is the component of f.
-                return Err(IntegrationError::NonFinite { time_s: t_s, component: idx % N, value: *v });
-            }
+        tol: &Tolerances<N>,
+        stats: &mut Stats,
+    ) -> Result<bool, IntegrationError> {
+        if !self.current {
+            linearise(sys, self.jacobian, tol, stats, t, y, &self.f0, h, &mut self.jac, &mut self.dfdt)?;
+            self.current = true;
         }
-        if let Some((component, value)) = first_non_finite(dfdt) {
-            return Err(IntegrationError::NonFinite { time_s: t_s, component, value });
+        let outcome = attempt(sys, t, h, t_new, y, &self.f0, &self.jac, &self.dfdt, &mut self.st, stats);
+        Ok(matches!(outcome, Attempt::Done))
+    }
+
+    #[inline]
+    fn y_new(&self) -> &SVector<f64, N> {
+        &self.st.y_new
+    }
+
+    #[inline]
+    fn error(&self) -> &SVector<f64, N> {
+        &self.st.err
+    }
+
+    #[inline]
+    fn first_non_finite_stage(&self) -> Option<(usize, f64)> {
+        let st = &self.st;
+        [&st.y_new, &st.k1, &st.k2, &st.k3, &st.f1, &st.f2].into_iter().find_map(first_non_finite)
+    }
+
+    #[inline]
+    fn dense(&self, t: f64, t_new: f64, h: f64, y: &SVector<f64, N>) -> RosenbrockDenseStep<N> {
+        RosenbrockDenseStep {
+            t_old_s: t,
+            t_new_s: t_new,
+            h_s: h,
+            y: *y,
+            k1: self.st.k1,
+            k2: self.st.k2,
+            y_new: self.st.y_new,
         }
-        Ok(())
+    }
+
+    #[inline]
+    fn advance(&mut self) {
+        self.f0 = self.st.f2;
+        self.current = false;
+    }
+
+    #[inline]
+    fn accepted_step(&mut self, e: f64, h_try: f64, after_rejection: bool) -> (f64, f64) {
+        let fac = (SAFETY * e.powf(-1.0 / 3.0)).clamp(FAC_MIN, FAC_MAX);
+        let proposal = h_try * fac;
+        let h_new = if after_rejection { h_try * fac.min(1.0) } else { proposal };
+        (proposal, h_new)
+    }
+
+    #[inline]
+    fn rejected_step(&self, e: f64, h_try: f64, singular: bool) -> f64 {
+        if singular {
+            h_try * FAC_SINGULAR
+        } else if e.is_finite() {
+            h_try * (SAFETY * e.powf(-1.0 / 3.0)).max(FAC_MIN)
+        } else {
+            h_try * FAC_MIN
+        }
     }
 }
 
