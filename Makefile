@@ -115,7 +115,7 @@ wheel: $(VENV_STAMP)
 # Users run the installed package: the wheel in a fresh venv, from outside the checkout.
 test-installed: wheel
 	$(call STAGE,"the wheel in a fresh venv; from outside the checkout (tests/installed/run.sh)")
-	bash tests/installed/run.sh $(PYTHON) $(DIST) $(CURDIR)
+	bash tests/installed/run.sh $(PYTHON) $(DIST) $(CURDIR) $(abspath $(VENV_PY))
 
 run:
 	mkdir -p out

@@ -2,19 +2,24 @@
 # The installed-package check (`make test-installed`): the wheel in dist/ installed into a
 # fresh venv and used from a directory outside the checkout, as a user would.
 #
-#   tests/installed/run.sh PYTHON DIST CHECKOUT
+#   tests/installed/run.sh PYTHON DIST CHECKOUT DEV_PYTHON
 #
 # 1. The wheel and the sdist carry what they must (package data, the scenarios for a build
 #    from source).
 # 2. A venv with the wheel and its runtime dependencies only (numpy): the public API
 #    (smoke.py), and each optional extra's ImportError naming the extra to install.
-# 3. The same venv with the extras the examples and the README use: the API again, every
+# 3. The command the wheel installs (the console script, not the cargo-built binary) under
+#    the whole CLI test suite (tests/python/test_cli*.py with VLM_BIN pointing at it, run by
+#    DEV_PYTHON, the development venv that has pytest and mcap): exit codes, logs, Ctrl-C,
+#    a killed run.
+# 4. The same venv with the extras the examples and the README use: the API again, every
 #    script of examples/ (short runs), every snippet of the README (readme.py).
 # The venv and the work directory are temporary and removed at the end.
 set -euo pipefail
 PYTHON=$1
 DIST=$(cd "$2" && pwd)
 CHECKOUT=$(cd "$3" && pwd)
+DEV_PYTHON=$4
 EXTRAS=plot,control,scipy,pandas,dask,parquet,progress,salib,basilisk
 
 shopt -s nullglob
@@ -60,6 +65,10 @@ PY="$WORK/venv/bin/python"
 mkdir "$WORK/run"
 cd "$WORK/run"
 "$PY" "$CHECKOUT/tests/installed/smoke.py" --checkout "$CHECKOUT" --extras-missing
+
+echo "-- the CLI test suite against the wheel's vlm command"
+VLM_BIN="$WORK/venv/bin/vlm" "$DEV_PYTHON" -m pytest -q -p no:cacheprovider \
+  "$CHECKOUT/tests/python/test_cli.py" "$CHECKOUT/tests/python/test_cli_killed_run.py"
 
 echo "-- the extras [$EXTRAS] added: the API again, the examples, the README's snippets"
 "$PY" -m pip install "$WHEEL[$EXTRAS]"

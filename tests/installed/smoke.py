@@ -17,9 +17,7 @@ import importlib.util
 import os
 import subprocess
 import sys
-import signal
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -177,36 +175,6 @@ def the_vlm_command_comes_with_the_package() -> None:
         assert bad.returncode == 2 and "nope.json" in bad.stderr, (bad.returncode, bad.stderr)
         same = subprocess.run([sys.executable, "-m", "vlm", "--version"], capture_output=True, text=True, check=False)
         assert same.stdout == p.stdout
-
-
-@check
-def ctrl_c_stops_the_console_script_as_it_stops_the_binary() -> None:
-    # The console script hands SIGINT to the command (exit code 130, the log of what was
-    # simulated kept as .partial.mcap), not to Python's KeyboardInterrupt. 1e9 s cannot finish
-    # first (tests/python/test_cli.py's ENDLESS_S); the signal goes once the log holds
-    # samples (64 KiB past the 4.5 kB preamble).
-    vlm_cmd = Path(sys.executable).parent / "vlm"
-    with tempfile.TemporaryDirectory() as d:
-        Path(d, "endless.json").write_text('{"duration_s": 1e9}', encoding="utf-8")
-        proc = subprocess.Popen(
-            [str(vlm_cmd), "run", "endless.json", "-o", "out.mcap", "-q"],
-            cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )
-        try:
-            deadline = time.monotonic() + 120
-            while not any(p.stat().st_size > 64 * 1024 for p in Path(d).glob(".out.mcap.*.tmp")):
-                assert proc.poll() is None, proc.communicate()
-                assert time.monotonic() < deadline, "the run did not start writing samples"
-                time.sleep(0.02)
-            proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-        assert proc.returncode == 130, (proc.returncode, err)
-        assert "interrupted at t = " in err and "Traceback" not in err, err
-        assert Path(d, "out.partial.mcap").stat().st_size > 64 * 1024
 
 
 def _missing_extras() -> None:

@@ -74,6 +74,16 @@ impl<const N: usize> Course<N> {
     }
 }
 
+/// One trial step's span and what it may use: from `t` by `h` (signed) to `t_new`, with the
+/// tolerances and the counters.
+pub(super) struct Trial<'a, const N: usize> {
+    pub t: f64,
+    pub h: f64,
+    pub t_new: f64,
+    pub tol: &'a Tolerances<N>,
+    pub stats: &'a mut Stats,
+}
+
 /// An error-controlled one-step method under [`run`]: its trial step with its error
 /// estimate, its dense output, and its step-size controller.
 pub(super) trait Method<const N: usize, S: OdeSystem<N>> {
@@ -86,21 +96,16 @@ pub(super) trait Method<const N: usize, S: OdeSystem<N>> {
     fn set_start_derivative(&mut self, f: SVector<f64, N>);
     /// The derivative at the step start.
     fn start_derivative(&self) -> &SVector<f64, N>;
-    /// One trial step from `(t, y)` of size `h` to `t_new`: the new state and the error
-    /// estimate. `Ok(false)`: the step's matrix is singular (no estimate).
+    /// One trial step from `(at.t, y)` of size `at.h` to `at.t_new`: the new state and the
+    /// error estimate. `Ok(false)`: the step's matrix is singular (no estimate).
     ///
     /// # Errors
     /// A failure to set the step up (a non-finite Jacobian).
-    #[allow(clippy::too_many_arguments)]
     fn attempt(
         &mut self,
         sys: &S,
-        t: f64,
-        h: f64,
-        t_new: f64,
         y: &SVector<f64, N>,
-        tol: &Tolerances<N>,
-        stats: &mut Stats,
+        at: &mut Trial<'_, N>,
     ) -> Result<bool, IntegrationError>;
     /// The trial step's new state.
     fn y_new(&self) -> &SVector<f64, N>;
@@ -185,7 +190,7 @@ where
         if t_new == t {
             return Err(failure(t, h_try, worst_component, y, non_finite));
         }
-        let singular = !method.attempt(sys, t, h, t_new, y, &tol, stats)?;
+        let singular = !method.attempt(sys, y, &mut Trial { t, h, t_new, tol: &tol, stats: &mut *stats })?;
         let e = if singular {
             f64::INFINITY
         } else {
@@ -242,3 +247,41 @@ where
     course.keep_derivative(t1_s, y, method.start_derivative());
     Ok(None)
 }
+
+/// The inherent methods every adaptive integrator has on its [`Course`] and counters (one
+/// definition; invoked inside `impl Dopri5<N>` and `impl Rosenbrock23<N>`, whose structs
+/// have the fields `course` and `stats`).
+macro_rules! course_methods {
+    () => {
+        /// Forgets only the FSAL derivative: the next call re-evaluates `f(t0, y0)` but keeps
+        /// the step-size proposal.
+        pub fn invalidate_derivative(&mut self) {
+            self.course.invalidate_derivative();
+        }
+
+        /// The step size (magnitude, s) the next call will try first, if known.
+        pub fn proposed_step_s(&self) -> Option<f64> {
+            self.course.h_next_s
+        }
+
+        /// Replaces the step size the next call tries first (`None`: estimate one).
+        pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
+            self.course.h_next_s = h_s;
+        }
+
+        /// The step size the controller proposed after the first accepted step of the last
+        /// call (magnitude, s), if that step was not cut short to land on the interval end.
+        pub fn first_step_s(&self) -> Option<f64> {
+            self.course.first_step_s
+        }
+
+        /// Takes over `other`'s course (everything but the counters), adding `work` to the
+        /// counters: what `self` would have become doing `other`'s integration.
+        pub fn follow(&mut self, other: &Self, work: Stats) {
+            let stats = self.stats.plus(work);
+            self.clone_from(other);
+            self.stats = stats;
+        }
+    };
+}
+pub(super) use course_methods;

@@ -25,7 +25,7 @@
 
 use nalgebra::SVector;
 
-use super::adaptive::{self, Course, Method};
+use super::adaptive::{self, Course, Method, Trial};
 use super::{
     DenseOutput, IntegrationError, OdeSystem, Stats, Tolerances, assert_finite_interval, first_non_finite,
     stage_time,
@@ -192,16 +192,7 @@ impl<const N: usize> Dopri5<N> {
         self.course.invalidate_derivative();
     }
 
-    /// Forgets only the FSAL derivative: the next call re-evaluates `f(t0, y0)` but keeps
-    /// the step-size proposal.
-    pub fn invalidate_derivative(&mut self) {
-        self.course.invalidate_derivative();
-    }
-
-    /// The step size (magnitude, s) the next call will try first, if known.
-    pub fn proposed_step_s(&self) -> Option<f64> {
-        self.course.h_next_s
-    }
+    adaptive::course_methods!();
 
     /// Whether `other` continues exactly as `self` from the same state: everything but the
     /// counters is equal (tolerances, proposal, controller memory, FSAL derivative).
@@ -210,25 +201,6 @@ impl<const N: usize> Dopri5<N> {
         self.course == other.course
             && self.facold_beta.to_bits() == other.facold_beta.to_bits()
             && self.tol == other.tol
-    }
-
-    /// Takes over `other`'s course (everything but the counters), adding `work` to the
-    /// counters: what `self` would have become doing `other`'s integration.
-    pub fn follow(&mut self, other: &Self, work: Stats) {
-        let stats = self.stats.plus(work);
-        self.clone_from(other);
-        self.stats = stats;
-    }
-
-    /// Replaces the step size the next call tries first (`None`: estimate one).
-    pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
-        self.course.h_next_s = h_s;
-    }
-
-    /// The step size the controller proposed after the first accepted step of the last
-    /// call (magnitude, s), if that step was not cut short to land on the interval end.
-    pub fn first_step_s(&self) -> Option<f64> {
-        self.course.first_step_s
     }
 
     /// Integrates `y` from `t0_s` to `t1_s` (backwards if `t1_s < t0_s`).
@@ -410,14 +382,10 @@ impl<const N: usize, S: OdeSystem<N>> Method<N, S> for Dopri5Step<'_, N> {
     fn attempt(
         &mut self,
         sys: &S,
-        t: f64,
-        h: f64,
-        t_new: f64,
         y: &SVector<f64, N>,
-        _tol: &Tolerances<N>,
-        stats: &mut Stats,
+        at: &mut Trial<'_, N>,
     ) -> Result<bool, IntegrationError> {
-        attempt(sys, t, h, t_new, y, &mut self.k, &mut self.y_new, &mut self.err, stats);
+        attempt(sys, at.t, at.h, at.t_new, y, &mut self.k, &mut self.y_new, &mut self.err, at.stats);
         Ok(true)
     }
 

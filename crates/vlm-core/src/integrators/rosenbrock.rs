@@ -50,7 +50,7 @@
 
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 
-use super::adaptive::{self, Course, Method};
+use super::adaptive::{self, Course, Method, Trial};
 use super::{
     DenseOutput, IntegrationError, Jacobian, OdeSystem, Stats, Tolerances, assert_finite_interval,
     first_non_finite, stage_time,
@@ -263,41 +263,13 @@ impl<const N: usize> Rosenbrock23<N> {
         self.course.invalidate_derivative();
     }
 
-    /// Forgets only the FSAL derivative: the next call re-evaluates `f(t0, y0)` but keeps
-    /// the step-size proposal.
-    pub fn invalidate_derivative(&mut self) {
-        self.course.invalidate_derivative();
-    }
-
-    /// The step size (magnitude, s) the next call will try first, if known.
-    pub fn proposed_step_s(&self) -> Option<f64> {
-        self.course.h_next_s
-    }
+    adaptive::course_methods!();
 
     /// Whether `other` continues exactly as `self` from the same state: everything but the
     /// counters is equal (tolerances, proposal, FSAL derivative).
     #[must_use]
     pub fn same_course(&self, other: &Self) -> bool {
         self.course == other.course && self.tol == other.tol
-    }
-
-    /// Takes over `other`'s course (everything but the counters), adding `work` to the
-    /// counters: what `self` would have become doing `other`'s integration.
-    pub fn follow(&mut self, other: &Self, work: Stats) {
-        let stats = self.stats.plus(work);
-        self.clone_from(other);
-        self.stats = stats;
-    }
-
-    /// Replaces the step size the next call tries first (`None`: estimate one).
-    pub fn set_proposed_step_s(&mut self, h_s: Option<f64>) {
-        self.course.h_next_s = h_s;
-    }
-
-    /// The step size the controller proposed after the first accepted step of the last
-    /// call (magnitude, s), if that step was not cut short to land on the interval end.
-    pub fn first_step_s(&self) -> Option<f64> {
-        self.course.first_step_s
     }
 }
 
@@ -587,18 +559,26 @@ where
     fn attempt(
         &mut self,
         sys: &S,
-        t: f64,
-        h: f64,
-        t_new: f64,
         y: &SVector<f64, N>,
-        tol: &Tolerances<N>,
-        stats: &mut Stats,
+        at: &mut Trial<'_, N>,
     ) -> Result<bool, IntegrationError> {
+        let Trial { t, h, t_new, .. } = *at;
         if !self.current {
-            linearise(sys, self.jacobian, tol, stats, t, y, &self.f0, h, &mut self.jac, &mut self.dfdt)?;
+            linearise(
+                sys,
+                self.jacobian,
+                at.tol,
+                at.stats,
+                t,
+                y,
+                &self.f0,
+                h,
+                &mut self.jac,
+                &mut self.dfdt,
+            )?;
             self.current = true;
         }
-        let outcome = attempt(sys, t, h, t_new, y, &self.f0, &self.jac, &self.dfdt, &mut self.st, stats);
+        let outcome = attempt(sys, t, h, t_new, y, &self.f0, &self.jac, &self.dfdt, &mut self.st, at.stats);
         Ok(matches!(outcome, Attempt::Done))
     }
 

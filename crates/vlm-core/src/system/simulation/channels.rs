@@ -130,7 +130,8 @@ where
         Ok(())
     }
 
-    /// [`Self::integrate_channel`] with a failure named after the channel's component.
+    /// Channel `c` over `[ta, tb]` ([`integrate_channel`] of its run-time state, split where
+    /// the tank runs dry), with a failure named after the channel's component.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn integrate_channel_named(
         &mut self,
@@ -147,30 +148,16 @@ where
         }
         let name =
             |e: IntegrationError| SimulationError::from_integration(&e, |i| channel_component_name(c, i));
+        let (run, chan, events) = (&mut self.channels[c], self.model.channel(c), &mut self.events_located);
         let dry = tank.dry_at_s;
         if ta < dry && dry < tb {
             // The tank runs dry inside the segment: the valve flow stops there.
-            self.integrate_channel(c, start, ta, dry, voltage_v, tank, y).map_err(name)?;
-            return self.integrate_channel(c, SegmentStart::Split, dry, tb, voltage_v, tank, y).map_err(name);
+            let before = Segment { start, ta, tb: dry, voltage_v, tank };
+            integrate_channel(run, chan, events, &before, y).map_err(name)?;
+            let after = Segment { start: SegmentStart::Split, ta: dry, tb, voltage_v, tank };
+            return integrate_channel(run, chan, events, &after, y).map_err(name);
         }
-        self.integrate_channel(c, start, ta, tb, voltage_v, tank, y).map_err(name)
-    }
-
-    /// [`integrate_channel`] of channel `c`: its run-time state, its model channel and the
-    /// engine's event counter.
-    #[allow(clippy::too_many_arguments)]
-    fn integrate_channel(
-        &mut self,
-        c: usize,
-        start: SegmentStart,
-        ta: f64,
-        tb: f64,
-        voltage_v: f64,
-        tank: &TankOverPeriod,
-        y: &mut SVector<f64, C>,
-    ) -> Result<(), IntegrationError> {
-        let segment = Segment { start, ta, tb, voltage_v, tank };
-        integrate_channel(&mut self.channels[c], self.model.channel(c), &mut self.events_located, &segment, y)
+        integrate_channel(run, chan, events, &Segment { start, ta, tb, voltage_v, tank }, y).map_err(name)
     }
 }
 
