@@ -202,11 +202,8 @@ def test_log_rate() -> None:
     # None keeps the scenario's recorder (default 100 Hz).
     assert len(simulate(sc, log_rate_hz=None).t) == 51
     assert len(simulate(sc.with_overrides({"recorder.rate_hz": 10.0}), log_rate_hz=None).t) == 6
-    # At the PWM frequency (200 Hz): one sample per period. Above it the rate cannot be met:
-    # an error naming the argument and the bound (it was clamped before).
-    assert len(simulate(sc, log_rate_hz=200.0).t) == 101
-    with pytest.raises(ValueError, match=r"log_rate_hz = 400: must be .*<= the PWM frequency 200 Hz \(valve.pwm_frequency_hz\)"):
-        simulate(sc, log_rate_hz=400.0)
+    # Above the PWM frequency (200 Hz): one sample per period, like the scenario's recorder.
+    assert len(simulate(sc, log_rate_hz=400.0).t) == 101
     for bad in (0.0, -1.0, 2e6, float("nan")):
         with pytest.raises(ValueError, match="log_rate_hz"):
             simulate(sc, log_rate_hz=bad)

@@ -8,7 +8,7 @@ use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use serde_json::Value;
-use vlm_core::scenario::{RecorderParams, Scenario};
+use vlm_core::scenario::Scenario;
 use vlm_core::system::{Observer, RunSummary, Sample, Simulation};
 
 use crate::errors::RunError;
@@ -190,8 +190,8 @@ impl PyRun {
 
 /// Runs `scenario` to its end and returns the recorded signals and the summary.
 ///
-/// `log_rate_hz` sets the recorder rate (rounded to a whole number of PWM periods; at most
-/// the PWM frequency, 200 Hz in the paper: a higher rate is a `ValueError`); `None` keeps the
+/// `log_rate_hz` sets the recorder rate (rounded to a whole number of PWM periods: a rate
+/// above the PWM frequency, 200 Hz in the paper, records every period); `None` keeps the
 /// scenario's `recorder` settings (e.g. `pwm_edges`).
 /// The GIL is released while the simulation runs; Ctrl-C stops it within milliseconds and
 /// raises `KeyboardInterrupt`.
@@ -219,11 +219,15 @@ pub fn simulate(
 ) -> PyResult<PyRun> {
     let mut sc = scenario.get().inner.clone();
     if let Some(rate) = log_rate_hz {
-        // At most one sample per PWM period: a rate the recorder cannot meet is an error
-        // (it was clamped to the PWM frequency before), as for `vlm run --log-rate`.
-        RecorderParams::check_requested_rate("log_rate_hz", rate, sc.valve.pwm_frequency_hz)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        sc.recorder.rate_hz = rate;
+        if !(rate.is_finite() && rate > 0.0 && rate <= 1e6) {
+            return Err(PyValueError::new_err(format!(
+                "log_rate_hz = {rate}: must be > 0 and at most 1e6 Hz"
+            )));
+        }
+        // At most one sample per PWM period: a higher rate records every period. (Not an
+        // error as for `vlm run --log-rate`: the default 100 Hz cannot be told from a rate
+        // the caller gave, and a scenario with a slower PWM must not fail on a default.)
+        sc.recorder.rate_hz = rate.min(sc.valve.pwm_frequency_hz);
     }
     let user_warning = py.get_type::<PyUserWarning>();
     for w in sc.warnings() {

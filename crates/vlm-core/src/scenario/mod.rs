@@ -486,9 +486,9 @@ impl RecorderParams {
         Decimation { every_periods, rate_hz: f_pwm_hz / every_periods as f64 }
     }
 
-    /// Checks a rate that a caller asks for explicitly (`vlm run --log-rate`, `log_rate_hz` of
-    /// `vlm.simulate`), named `field`: it must be one the recorder can meet, at most one
-    /// sample per PWM period of `1 / f_pwm_hz`.
+    /// Checks a rate that a caller asks for explicitly (`vlm run --log-rate`), named `field`:
+    /// it must be one the recorder can meet, at most one sample per PWM period of
+    /// `1 / f_pwm_hz`.
     ///
     /// # Errors
     ///
