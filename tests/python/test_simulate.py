@@ -202,11 +202,21 @@ def test_log_rate() -> None:
     # None keeps the scenario's recorder (default 100 Hz).
     assert len(simulate(sc, log_rate_hz=None).t) == 51
     assert len(simulate(sc.with_overrides({"recorder.rate_hz": 10.0}), log_rate_hz=None).t) == 6
-    # Above the PWM frequency (200 Hz): one sample per period, like the scenario's recorder.
-    assert len(simulate(sc, log_rate_hz=400.0).t) == 101
+    # Left out: 100 Hz.
+    assert len(simulate(sc).t) == 51
+    # The PWM frequency (200 Hz) is the most the recorder meets: one sample per period.
+    assert len(simulate(sc, log_rate_hz=200.0).t) == 101
+    # A rate above it is an error naming the argument and the limit (as `vlm run --log-rate`)...
+    with pytest.raises(ValueError, match=r"log_rate_hz = 400.*PWM frequency 200 Hz"):
+        simulate(sc, log_rate_hz=400.0)
     for bad in (0.0, -1.0, 2e6, float("nan")):
         with pytest.raises(ValueError, match="log_rate_hz"):
             simulate(sc, log_rate_hz=bad)
+    # ... but the default is not: a PWM slower than 100 Hz records every period.
+    slow = sc.with_overrides({"valve.pwm_frequency_hz": 20.0})
+    assert len(simulate(slow).t) == 11
+    with pytest.raises(ValueError, match="log_rate_hz"):
+        simulate(slow, log_rate_hz=100.0)
 
 
 def test_run_keeps_its_scenario_and_events() -> None:

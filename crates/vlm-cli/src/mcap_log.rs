@@ -38,7 +38,7 @@ use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
 use serde::Serialize;
 use vlm_core::system::Sample;
 
-use crate::messages::{self, FrameTransform, Level, LogMsg, SchemaDef, ThrusterMsg, ValveMsg};
+use crate::messages::{self, FrameTransform, Level, LogMsg, SchemaDef, Stamped};
 
 /// Message encoding of every channel.
 const MESSAGE_ENCODING: &str = "json";
@@ -253,18 +253,18 @@ impl<W: Write + Seek> McapLog<W> {
     /// An I/O error.
     pub fn write_state(&mut self, s: &Sample) -> Result<(), McapError> {
         let (w, b, ch) = (&mut self.writer, &mut self.buf, &mut self.channels);
-        let t = s.time_ns;
-        put(w, b, &mut ch.tank, t, &messages::tank(s))?;
+        let (t, time_s) = (s.time_ns, s.time_s);
+        put(w, b, &mut ch.tank, t, &Stamped { time_s, part: &s.tank })?;
         for (c, sample) in s.channels().iter().enumerate().take(ch.thruster.len()) {
-            put(w, b, &mut ch.thruster[c], t, &ThrusterMsg::new(s.time_s, sample))?;
+            put(w, b, &mut ch.thruster[c], t, &Stamped { time_s, part: &sample.thruster })?;
         }
-        put(w, b, &mut ch.attitude, t, &messages::attitude(s))?;
+        put(w, b, &mut ch.attitude, t, &Stamped { time_s, part: &s.attitude })?;
         put(w, b, &mut ch.control, t, &messages::control(s))?;
-        put(w, b, &mut ch.totals, t, &messages::totals(s))?;
+        put(w, b, &mut ch.totals, t, &Stamped { time_s, part: &s.totals })?;
         put(w, b, &mut ch.tf, t, &FrameTransform::new(t, s.attitude.quaternion))
     }
 
-    /// Writes the four valve topics for one sample.
+    /// Writes the valve topics for one sample.
     ///
     /// # Errors
     ///
@@ -272,7 +272,7 @@ impl<W: Write + Seek> McapLog<W> {
     pub fn write_valves(&mut self, s: &Sample) -> Result<(), McapError> {
         let (w, b, ch) = (&mut self.writer, &mut self.buf, &mut self.channels);
         for (c, sample) in s.channels().iter().enumerate().take(ch.valve.len()) {
-            put(w, b, &mut ch.valve[c], s.time_ns, &ValveMsg::new(s.time_s, sample))?;
+            put(w, b, &mut ch.valve[c], s.time_ns, &Stamped { time_s: s.time_s, part: &sample.valve })?;
         }
         Ok(())
     }

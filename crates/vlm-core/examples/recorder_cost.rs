@@ -9,7 +9,7 @@ struct Count(usize, f64);
 impl Observer for Count {
     fn sample(&mut self, s: &Sample) {
         self.0 += 1;
-        self.1 += s.total_thrust_n;
+        self.1 += s.totals.total_thrust_n;
     }
 }
 

@@ -31,7 +31,10 @@ fn run(coupling: Coupling, rtol: f64) -> (RunSummary, Vec<Sample>) {
 /// relative to the largest chamber pressure of the run, chip temperature (K).
 fn sample_differences(a: &[Sample], b: &[Sample]) -> (f64, f64, f64) {
     assert_eq!(a.len(), b.len());
-    let p_max = b.iter().flat_map(|x| x.channels().iter().map(|c| c.chamber_pressure_pa)).fold(0.0, f64::max);
+    let p_max = b
+        .iter()
+        .flat_map(|x| x.channels().iter().map(|c| c.thruster.chamber_pressure_pa))
+        .fold(0.0, f64::max);
     let (mut att, mut p, mut t) = (0.0_f64, 0.0_f64, 0.0_f64);
     for (x, y) in a.iter().zip(b) {
         assert_eq!(x.time_s, y.time_s);
@@ -39,8 +42,8 @@ fn sample_differences(a: &[Sample], b: &[Sample]) -> (f64, f64, f64) {
         let qy = nalgebra::Vector4::from(y.attitude.quaternion);
         att = att.max(vlm_core::attitude::quaternion::angle_between(&qx, &qy).to_degrees());
         for (cx, cy) in x.channels().iter().zip(y.channels()) {
-            p = p.max((cx.chamber_pressure_pa - cy.chamber_pressure_pa).abs() / p_max);
-            t = t.max((cx.chip_temperature_k - cy.chip_temperature_k).abs());
+            p = p.max((cx.thruster.chamber_pressure_pa - cy.thruster.chamber_pressure_pa).abs() / p_max);
+            t = t.max((cx.thruster.chip_temperature_k - cy.thruster.chip_temperature_k).abs());
         }
     }
     (att, p, t)

@@ -91,12 +91,13 @@ fn without_flow_the_energy_balance_is_eq_23() {
     sc.thruster.thermal.model = ChipThermalModel::EnergyBalance;
     let (_, balance) = run(&sc);
     for (x, y) in paper.iter().zip(&balance) {
-        let (a, b) = (x.channels()[0].chip_temperature_k, y.channels()[0].chip_temperature_k);
+        let (a, b) =
+            (x.channels()[0].thruster.chip_temperature_k, y.channels()[0].thruster.chip_temperature_k);
         // The integrator's tolerance on T (rtol 1e-6 of 400 K, atol 1e-6 K) bounds the
         // difference of two arrangements of one equation: limit 1e-6 K (measured ~1e-12).
         assert!((a - b).abs() < 1e-6, "t = {}: {a} vs {b}", x.time_s);
     }
-    assert!(paper.last().unwrap().channels()[0].chip_temperature_k > 400.5);
+    assert!(paper.last().unwrap().channels()[0].thruster.chip_temperature_k > 400.5);
 }
 
 /// At steady thrust the heater supplies the loss and the steady-flow energy equation (E1)
@@ -111,10 +112,10 @@ fn at_steady_thrust_the_heater_supplies_the_steady_flow_energy() {
     let late: Vec<&Sample> = samples.iter().filter(|s| s.time_s >= 15.0).collect();
     let n = late.len() as f64;
     let mean = |f: &dyn Fn(&Sample) -> f64| late.iter().map(|s| f(s)).sum::<f64>() / n;
-    let heater = mean(&|s| s.channels()[0].heater_power_w);
-    let m3 = mean(&|s| s.channels()[0].nozzle_mass_flow_kg_s);
-    let p1 = mean(&|s| s.channels()[0].chamber_pressure_pa);
-    let t = mean(&|s| s.channels()[0].chip_temperature_k);
+    let heater = mean(&|s| s.channels()[0].thruster.heater_power_w);
+    let m3 = mean(&|s| s.channels()[0].thruster.nozzle_mass_flow_kg_s);
+    let p1 = mean(&|s| s.channels()[0].thruster.chamber_pressure_pa);
+    let t = mean(&|s| s.channels()[0].thruster.chip_temperature_k);
     let h = &sc.thruster.heater;
     let loss = (t - h.ambient_temperature_k) / (h.gain_k_w_s * h.time_constant_s);
     let rise = enthalpy_rise(p1, sc.thruster.thermal.feed_temperature_k, None).total_j_kg();
@@ -137,9 +138,12 @@ fn a_supply_limited_heater_saturates_at_v_squared_over_r() {
     sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![1.25e-3; 4] }];
     let (_, samples) = run(&sc);
     let last = samples.last().unwrap().channels()[0];
-    let r = sc.thruster.heater.resistance_at_ohm(last.chip_temperature_k);
-    assert!((last.heater_power_w - 64.0 / r).abs() <= 1e-12 * last.heater_power_w, "{last:?}");
-    assert!(last.chip_temperature_k < 390.0, "{}", last.chip_temperature_k);
+    let r = sc.thruster.heater.resistance_at_ohm(last.thruster.chip_temperature_k);
+    assert!(
+        (last.thruster.heater_power_w - 64.0 / r).abs() <= 1e-12 * last.thruster.heater_power_w,
+        "{last:?}"
+    );
+    assert!(last.thruster.chip_temperature_k < 390.0, "{}", last.thruster.chip_temperature_k);
     sc.duration_s = 60.0;
     let err = Simulation::new(&sc).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap_err();
     let text = err.to_string();
@@ -166,19 +170,26 @@ fn pi_run(supply_voltage_v: f64, flow_s: f64) -> Vec<Sample> {
 fn a_pi_heater_holds_the_set_point_under_flow_without_windup() {
     let at = |s: &[Sample], t: f64| s.iter().rev().find(|x| x.time_s <= t).unwrap().channels()[0];
     let peak_after = |s: &[Sample], t: f64| {
-        s.iter().filter(|x| x.time_s > t).map(|x| x.channels()[0].chip_temperature_k).fold(f64::MIN, f64::max)
+        s.iter()
+            .filter(|x| x.time_s > t)
+            .map(|x| x.channels()[0].thruster.chip_temperature_k)
+            .fold(f64::MIN, f64::max)
     };
     let samples = pi_run(13.0, 20.0);
     // The proportional law leaves 3.2 K at 1.25 mN (validation.md §10); the PI, none: within
     // 0.01 K of 400 K after 20 s of flow (the integrator's time constant is 0.2 s).
     let hot = at(&samples, 19.99);
-    assert!((hot.chip_temperature_k - 400.0).abs() < 0.01, "{}", hot.chip_temperature_k);
-    assert!(hot.heater_power_w > 3.0, "{}", hot.heater_power_w);
+    assert!((hot.thruster.chip_temperature_k - 400.0).abs() < 0.01, "{}", hot.thruster.chip_temperature_k);
+    assert!(hot.thruster.heater_power_w > 3.0, "{}", hot.thruster.heater_power_w);
     // When the flow stops the integral's power, about the propellant's heat, is suddenly in
     // excess; the proportional term balances it at `I / k_p` above the set point and the
     // integral then removes it: the peak stays below `400 K + P / k_p` (k_p = 1 W/K).
-    assert!(peak_after(&samples, 20.0) < 400.0 + hot.heater_power_w, "{}", peak_after(&samples, 20.0));
-    assert!((at(&samples, 39.99).chip_temperature_k - 400.0).abs() < 0.01);
+    assert!(
+        peak_after(&samples, 20.0) < 400.0 + hot.thruster.heater_power_w,
+        "{}",
+        peak_after(&samples, 20.0)
+    );
+    assert!((at(&samples, 39.99).thruster.chip_temperature_k - 400.0).abs() < 0.01);
     // An 8 V supply (2.9 W at 400 K) saturates for 3 s of 1.25 mN: the chip cools with the
     // heater at V^2/R(T). Without anti-windup the integral would grow by k_i e T, some
     // 200 W over those 3 s, and hold the heater at full power long after the flow stops;
@@ -187,8 +198,11 @@ fn a_pi_heater_holds_the_set_point_under_flow_without_windup() {
     let weak = pi_run(8.0, 3.0);
     let cold = at(&weak, 2.99);
     let h = shipped("paper_energy").thruster.heater;
-    assert!((cold.heater_power_w - 64.0 / h.resistance_at_ohm(cold.chip_temperature_k)).abs() < 1e-9);
-    assert!(cold.chip_temperature_k < 390.0, "{}", cold.chip_temperature_k);
+    assert!(
+        (cold.thruster.heater_power_w - 64.0 / h.resistance_at_ohm(cold.thruster.chip_temperature_k)).abs()
+            < 1e-9
+    );
+    assert!(cold.thruster.chip_temperature_k < 390.0, "{}", cold.thruster.chip_temperature_k);
     let peak = peak_after(&weak, 3.0);
     assert!(peak < 400.0 + 64.0 / h.resistance_at_ohm(400.0), "windup: {peak}");
 }
@@ -205,7 +219,7 @@ fn the_coupled_reference_uses_the_energy_balance() {
     let (s, coupled) = run(&sc);
     assert!(s.energy.is_none(), "no accounting in the coupled reference");
     let (a, b) = (partitioned.last().unwrap().channels()[0], coupled.last().unwrap().channels()[0]);
-    assert!(b.chip_temperature_k < 399.0, "{}", b.chip_temperature_k);
+    assert!(b.thruster.chip_temperature_k < 399.0, "{}", b.thruster.chip_temperature_k);
     // The two steppings agree to their tolerance (validation.md §7: well below 0.01 K).
-    assert!((a.chip_temperature_k - b.chip_temperature_k).abs() < 0.01, "{a:?} {b:?}");
+    assert!((a.thruster.chip_temperature_k - b.thruster.chip_temperature_k).abs() < 0.01, "{a:?} {b:?}");
 }

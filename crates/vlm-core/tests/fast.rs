@@ -51,8 +51,8 @@ impl Observer for Track {
         let mut p = [0.0; MAX_THRUSTERS];
         let mut t = [0.0; MAX_THRUSTERS];
         for (c, ch) in s.channels().iter().enumerate() {
-            p[c] = ch.chamber_pressure_pa;
-            t[c] = ch.chip_temperature_k;
+            p[c] = ch.thruster.chamber_pressure_pa;
+            t[c] = ch.thruster.chip_temperature_k;
         }
         self.pressure_pa.push(p);
         self.chip_k.push(t);

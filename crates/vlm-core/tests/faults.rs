@@ -64,16 +64,16 @@ fn a_valve_stuck_closed_passes_nothing_while_its_coil_still_switches() {
         k.events
     );
     let before = k.samples.iter().filter(|s| s.time_s > 0.3 && s.time_s < 0.5);
-    assert!(before.clone().all(|s| s.channels()[0].valve_mass_flow_kg_s > 0.0));
+    assert!(before.clone().all(|s| s.channels()[0].thruster.valve_mass_flow_kg_s > 0.0));
     let after: Vec<&Sample> = k.samples.iter().filter(|s| s.time_s >= 0.5).collect();
     assert!(!after.is_empty());
     for s in &after {
         let c = &s.channels()[0];
         // Exactly: the plunger is held on the seat, where the slot has no height.
-        assert_eq!(c.plunger_position_m, 0.0, "t = {}", s.time_s);
-        assert_eq!(c.valve_mass_flow_kg_s, 0.0, "t = {}", s.time_s);
+        assert_eq!(c.valve.plunger_position_m, 0.0, "t = {}", s.time_s);
+        assert_eq!(c.thruster.valve_mass_flow_kg_s, 0.0, "t = {}", s.time_s);
         // The coil is intact: at each period start the PWM has it driven, carrying current.
-        assert!(c.current_a > 0.0, "t = {}", s.time_s);
+        assert!(c.valve.current_a > 0.0, "t = {}", s.time_s);
     }
 }
 
@@ -86,25 +86,25 @@ fn a_valve_stuck_open_passes_what_its_opening_and_the_pressures_allow() {
     let mut checked = 0;
     for s in k.samples.iter().filter(|s| s.time_s >= 0.2) {
         let c = &s.channels()[1];
-        assert_eq!(c.plunger_position_m, h);
-        let dp = s.tank.pressure_pa - c.chamber_pressure_pa;
+        assert_eq!(c.valve.plunger_position_m, h);
+        let dp = s.tank.pressure_pa - c.thruster.chamber_pressure_pa;
         let truth = slot_flow_kg_s(&sc, h, dp);
         // Closed form against the valve model's own arithmetic: round-off (1e-12 relative).
         assert!(
-            (c.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth,
+            (c.thruster.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth,
             "t = {}: {} vs {truth}",
             s.time_s,
-            c.valve_mass_flow_kg_s
+            c.thruster.valve_mass_flow_kg_s
         );
         for other in [0, 2, 3] {
-            assert_eq!(s.channels()[other].valve_mass_flow_kg_s, 0.0);
+            assert_eq!(s.channels()[other].thruster.valve_mass_flow_kg_s, 0.0);
         }
         checked += 1;
     }
     assert!(checked > 100);
     // The liquid goes somewhere: the thruster fires without being commanded.
     let last = k.samples.last().unwrap();
-    assert!(last.channels()[1].thrust_n > 1e-4, "{}", last.channels()[1].thrust_n);
+    assert!(last.channels()[1].thruster.thrust_n > 1e-4, "{}", last.channels()[1].thruster.thrust_n);
 }
 
 #[test]
@@ -113,15 +113,15 @@ fn an_open_coil_drops_its_current_and_the_spring_closes_the_valve() {
     let k = run(&sc);
     let after: Vec<&Sample> = k.samples.iter().filter(|s| s.time_s >= 0.5).collect();
     for s in &after {
-        assert_eq!(s.channels()[0].current_a, 0.0, "t = {}", s.time_s);
-        assert_eq!(s.channels()[0].magnetic_force_n, 0.0);
+        assert_eq!(s.channels()[0].valve.current_a, 0.0, "t = {}", s.time_s);
+        assert_eq!(s.channels()[0].valve.magnetic_force_n, 0.0);
     }
     // Closed within a PWM period or two (the valve closes in well under 1 ms when the
     // current falls: docs/validation.md), and shut from then on; valve 1 goes on.
     for s in after.iter().filter(|s| s.time_s >= 0.52) {
-        assert_eq!(s.channels()[0].plunger_position_m, 0.0, "t = {}", s.time_s);
-        assert_eq!(s.channels()[0].valve_mass_flow_kg_s, 0.0);
-        assert!(s.channels()[1].valve_mass_flow_kg_s > 0.0);
+        assert_eq!(s.channels()[0].valve.plunger_position_m, 0.0, "t = {}", s.time_s);
+        assert_eq!(s.channels()[0].thruster.valve_mass_flow_kg_s, 0.0);
+        assert!(s.channels()[1].thruster.valve_mass_flow_kg_s > 0.0);
     }
 }
 
@@ -132,21 +132,21 @@ fn a_failed_heater_lets_the_chip_cool_by_eq_23_without_power() {
     let k = run(&sc);
     let h = &sc.thruster.heater;
     let t_f = 1.0;
-    let t0 = k.samples.iter().find(|s| s.time_s == t_f).unwrap().channels()[2].chip_temperature_k;
+    let t0 = k.samples.iter().find(|s| s.time_s == t_f).unwrap().channels()[2].thruster.chip_temperature_k;
     let mut checked = 0;
     for s in k.samples.iter().filter(|s| s.time_s > t_f) {
         let truth = h.ambient_temperature_k
             + (t0 - h.ambient_temperature_k) * (-(s.time_s - t_f) / h.time_constant_s).exp();
         // The integrator's tolerance: rtol 1e-6 of ~400 K is 4e-4 K; limit 1e-3 K.
-        assert!((s.channels()[2].chip_temperature_k - truth).abs() < 1e-3, "t = {}", s.time_s);
-        assert_eq!(s.channels()[2].heater_power_w, 0.0);
+        assert!((s.channels()[2].thruster.chip_temperature_k - truth).abs() < 1e-3, "t = {}", s.time_s);
+        assert_eq!(s.channels()[2].thruster.heater_power_w, 0.0);
         // The others keep their set point (400 K, within the P controller's droop).
-        assert!((s.channels()[0].chip_temperature_k - 400.0).abs() < 0.1);
+        assert!((s.channels()[0].thruster.chip_temperature_k - 400.0).abs() < 0.1);
         checked += 1;
     }
     assert!(checked > 1000);
     let last = k.samples.last().unwrap();
-    assert!(last.channels()[2].chip_temperature_k < t0 - 10.0);
+    assert!(last.channels()[2].thruster.chip_temperature_k < t0 - 10.0);
 }
 
 #[test]
@@ -166,18 +166,18 @@ fn a_blocked_throat_passes_less_vapour_at_the_same_chamber_pressure() {
     let (a, b) = (&last.channels()[0], &last.channels()[1]);
     // Same duty, same valve, same tank: the blocked chamber holds a higher pressure.
     assert!(
-        a.chamber_pressure_pa > 1.2 * b.chamber_pressure_pa,
+        a.thruster.chamber_pressure_pa > 1.2 * b.thruster.chamber_pressure_pa,
         "{} vs {}",
-        a.chamber_pressure_pa,
-        b.chamber_pressure_pa
+        a.thruster.chamber_pressure_pa,
+        b.thruster.chamber_pressure_pa
     );
     let th = vlm_core::thruster::Thruster::new(sc.thruster.clone()).unwrap();
-    let m3_open = th.nozzle().mass_flow_kg_s(th.vapour(), a.chamber_pressure_pa);
+    let m3_open = th.nozzle().mass_flow_kg_s(th.vapour(), a.thruster.chamber_pressure_pa);
     // The logged flow at that pressure is the area factor times the open throat's (round-off).
     assert!(
-        (a.nozzle_mass_flow_kg_s - factor * m3_open).abs() <= 1e-12 * m3_open,
+        (a.thruster.nozzle_mass_flow_kg_s - factor * m3_open).abs() <= 1e-12 * m3_open,
         "{} vs {}",
-        a.nozzle_mass_flow_kg_s,
+        a.thruster.nozzle_mass_flow_kg_s,
         factor * m3_open
     );
 }
@@ -190,10 +190,14 @@ fn a_seat_leak_feeds_the_closed_valve_s_chamber_by_the_slot_law() {
     let mut checked = 0;
     for s in k.samples.iter().filter(|s| s.time_s >= 0.1) {
         let c = &s.channels()[3];
-        assert_eq!(c.plunger_position_m, 0.0);
-        let truth = slot_flow_kg_s(&sc, gap, s.tank.pressure_pa - c.chamber_pressure_pa);
+        assert_eq!(c.valve.plunger_position_m, 0.0);
+        let truth = slot_flow_kg_s(&sc, gap, s.tank.pressure_pa - c.thruster.chamber_pressure_pa);
         // Round-off (1e-12 relative).
-        assert!((c.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth.max(1e-30), "t = {}", s.time_s);
+        assert!(
+            (c.thruster.valve_mass_flow_kg_s - truth).abs() <= 1e-12 * truth.max(1e-30),
+            "t = {}",
+            s.time_s
+        );
         checked += 1;
     }
     assert!(checked > 100);

@@ -64,10 +64,10 @@ fn per_thruster_overrides_merge_onto_the_shared_parameters() {
     for k in [0, 2, 3] {
         // The others see the same tank to within its pressure change (the draw differs
         // by ~1e-9 of the load over 2 s): the same to 1e-6 relative.
-        let (x, y) = (la.channels()[k].thrust_n, lc.channels()[k].thrust_n);
+        let (x, y) = (la.channels()[k].thruster.thrust_n, lc.channels()[k].thruster.thrust_n);
         assert!((x - y).abs() < 1e-6 * x, "{k}: {x} vs {y}");
     }
-    assert_ne!(la.channels()[1].chamber_pressure_pa, lc.channels()[1].chamber_pressure_pa);
+    assert_ne!(la.channels()[1].thruster.chamber_pressure_pa, lc.channels()[1].thruster.chamber_pressure_pa);
     // Errors name the thruster's field.
     let mut bad = base.clone();
     bad.thrusters[3].valve.insert("stroke_mm".into(), 1.0.into());
@@ -92,7 +92,11 @@ fn one_thruster_through_the_centre_of_mass_gives_thrust_and_no_torque() {
     // At 5 s the 0.5 mN step has settled (rise time ~0.1 s: docs/validation.md) to the
     // PI loop's accuracy (1 %), and it pushes through the centre of mass: no torque at all.
     let at5 = k.0.iter().find(|x| (x.time_s - 4.99).abs() < 1e-9).unwrap();
-    assert!((at5.channels()[0].thrust_n - 0.5e-3).abs() < 0.01 * 0.5e-3, "{}", at5.channels()[0].thrust_n);
+    assert!(
+        (at5.channels()[0].thruster.thrust_n - 0.5e-3).abs() < 0.01 * 0.5e-3,
+        "{}",
+        at5.channels()[0].thruster.thrust_n
+    );
     assert!(k.0.iter().all(|x| x.attitude.torque_n_m == [0.0; 3] && x.channels().len() == 1));
 }
 
@@ -158,7 +162,7 @@ fn an_unseen_failed_thruster_costs_the_torque_the_allocation_gave_it() {
     });
     let delivered = mean(&|x| x.attitude.torque_n_m);
     let missing = mean(&|x| {
-        let f = x.channels()[2].thrust_command_n;
+        let f = x.channels()[2].thruster.thrust_command_n;
         [b2[0] * f, b2[1] * f, b2[2] * f]
     });
     let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();

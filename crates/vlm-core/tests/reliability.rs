@@ -165,7 +165,7 @@ fn a_small_load_runs_dry_at_a_located_time_and_nothing_goes_negative() {
     assert!(after.tank.propellant_kg <= 1e-12 * 1e-4, "{}", after.tank.propellant_kg);
     // The last samples show no valve flow.
     let last = keep.0.last().unwrap();
-    assert!(last.channels().iter().all(|c| c.valve_mass_flow_kg_s == 0.0));
+    assert!(last.channels().iter().all(|c| c.thruster.valve_mass_flow_kg_s == 0.0));
     assert_eq!(last.tank.propellant_kg, summary.final_tank_propellant_kg);
 }
 

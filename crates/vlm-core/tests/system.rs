@@ -49,8 +49,9 @@ fn propellant_is_conserved_to_round_off_over_the_paper_scenario() {
     // Tank + chambers + expelled at every sample, too.
     let m0 = Scenario::paper().tank.initial_propellant_kg;
     for x in samples {
-        let chambers: f64 = x.channels().iter().map(|c| c.chamber_liquid_kg + c.chamber_vapour_kg).sum();
-        let total = x.tank.propellant_kg + chambers + x.propellant_expelled_kg;
+        let chambers: f64 =
+            x.channels().iter().map(|c| c.thruster.chamber_liquid_kg + c.thruster.chamber_vapour_kg).sum();
+        let total = x.tank.propellant_kg + chambers + x.totals.propellant_expelled_kg;
         assert!(((total - m0) / m0).abs() < 1e-12, "at {} s", x.time_s);
     }
 }

@@ -8,11 +8,9 @@
 //! # Naming scheme (SI units are in the core's field names)
 //! - `time_s` and `time_ns` are not signals: they are `Run.t`.
 //! - Nested structs join with dots: `tank.pressure_pa`, `attitude.error_deg`.
-//! - Channel `c` (`channels[c]`) is split into its valve and its thruster: `valve{c}.<f>` for
-//!   the coil and plunger fields (`voltage_v`, `duty`, `current_a`, `plunger_position_m`,
-//!   `plunger_velocity_m_s`, `magnetic_force_n`, and `mass_flow_kg_s` for the core's
-//!   `valve_mass_flow_kg_s`), `thruster{c}.<f>` for every other field (`thrust_n`,
-//!   `thrust_command_n`, `chamber_pressure_pa`, `nozzle_mass_flow_kg_s`, ...).
+//! - Channel `c` (`channels[c]`) has the core's two parts, its thruster and its valve:
+//!   `thruster{c}.<f>` (`thrust_n`, `chamber_pressure_pa`, ...) and `valve{c}.<f>` (`duty`,
+//!   `current_a`, `mass_flow_kg_s`, ...), the fields of `ThrusterSample` and `ValveSample`.
 //! - Fixed-size arrays name their components: quaternions `.w .x .y .z`, Euler angles
 //!   `.roll .pitch .yaw`, other 3-vectors `.x .y .z` (body axes); anything else `.0 .1 ...`.
 //! - Top-level totals keep their names: `total_thrust_n`, `total_impulse_n_s`,
@@ -287,19 +285,6 @@ impl ser::SerializeStruct for &mut Flattener {
     }
 }
 
-/// Channel fields that belong to the valve (the rest belong to the thruster), with the
-/// signal name each gets.
-const VALVE_FIELDS: [(&str, &str); 8] = [
-    ("voltage_v", "voltage_v"),
-    ("duty", "duty"),
-    ("current_a", "current_a"),
-    ("plunger_position_m", "plunger_position_m"),
-    ("plunger_velocity_m_s", "plunger_velocity_m_s"),
-    ("magnetic_force_n", "magnetic_force_n"),
-    ("valve_mass_flow_kg_s", "mass_flow_kg_s"),
-    ("coil_power_w", "coil_power_w"),
-];
-
 fn component_name(field: &str, i: usize) -> String {
     const QUATERNION: [&str; 4] = ["w", "x", "y", "z"];
     const EULER: [&str; 3] = ["roll", "pitch", "yaw"];
@@ -318,12 +303,8 @@ fn component_name(field: &str, i: usize) -> String {
 pub fn signal_name(path: &[Seg]) -> Option<String> {
     match path {
         [Seg::Field("time_s" | "time_ns")] => return None,
-        [Seg::Field("channels"), Seg::Index(c), Seg::Field(field), rest @ ..] => {
-            let (group, name) = VALVE_FIELDS
-                .iter()
-                .find(|(f, _)| f == field)
-                .map_or(("thruster", *field), |(_, n)| ("valve", *n));
-            let mut s = format!("{group}{c}.{name}");
+        [Seg::Field("channels"), Seg::Index(c), Seg::Field(part), Seg::Field(field), rest @ ..] => {
+            let mut s = format!("{part}{c}.{field}");
             append(&mut s, field, rest);
             return Some(s);
         }
@@ -356,6 +337,9 @@ pub struct Layout {
     pub keep: Vec<usize>,
     /// The signal names.
     pub names: Vec<String>,
+    /// The sample field of each signal (its last field name: `thrust_n` for
+    /// `thruster0.thrust_n`, `quaternion` for `attitude.quaternion.w`).
+    pub fields: Vec<&'static str>,
     /// Index into the flattened values of `time_s`.
     pub time: usize,
 }
@@ -372,6 +356,7 @@ impl Layout {
         let paths = f.paths.unwrap_or_default();
         let mut keep = Vec::new();
         let mut names = Vec::new();
+        let mut fields = Vec::new();
         let mut time = None;
         for (i, p) in paths.iter().enumerate() {
             if p.as_slice() == [Seg::Field("time_s")] {
@@ -380,9 +365,15 @@ impl Layout {
             if let Some(name) = signal_name(p) {
                 keep.push(i);
                 names.push(name);
+                fields.push(
+                    p.iter()
+                        .rev()
+                        .find_map(|s| if let Seg::Field(f) = s { Some(*f) } else { None })
+                        .unwrap_or(""),
+                );
             }
         }
         let time = time.ok_or_else(|| FlattenError("the sample has no time_s".to_owned()))?;
-        Ok(Self { keep, names, time })
+        Ok(Self { keep, names, fields, time })
     }
 }

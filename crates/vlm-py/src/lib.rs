@@ -55,6 +55,7 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(period_map::attitude_matrices, m)?)?;
     m.add_function(wrap_pyfunction!(datasheet::characterize_json, m)?)?;
     m.add_function(wrap_pyfunction!(cli::_cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_sample_parts, m)?)?;
 
     // The full dotted name makes `__name__` right, and `add_submodule` binds it as
     // `saturation`. A submodule of an extension module is no package: registering it in

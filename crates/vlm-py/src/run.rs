@@ -8,7 +8,7 @@ use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use serde_json::Value;
-use vlm_core::scenario::Scenario;
+use vlm_core::scenario::{RecorderParams, Scenario};
 use vlm_core::system::{Observer, RunSummary, Sample, Simulation};
 
 use crate::errors::RunError;
@@ -52,6 +52,7 @@ impl Observer for Recorder<'_> {
 struct Recorded {
     summary: RunSummary,
     names: Vec<String>,
+    fields: Vec<&'static str>,
     t: Vec<f64>,
     rows: Vec<f64>,
     events: Vec<(f64, String)>,
@@ -79,6 +80,7 @@ fn record(scenario: &Scenario, cancel: &AtomicBool) -> Result<Recorded, RunError
     Ok(Recorded {
         summary,
         names: recorder.layout.names,
+        fields: recorder.layout.fields,
         t: recorder.t,
         rows: recorder.rows,
         events: recorder.events,
@@ -117,6 +119,8 @@ pub struct PyRun {
     summary: Value,
     scenario: Scenario,
     events: Vec<(f64, String)>,
+    /// Signal name -> the core's sample field it is (or a component of).
+    fields: Vec<(String, &'static str)>,
 }
 
 #[pymethods]
@@ -177,6 +181,19 @@ impl PyRun {
         self.t.bind(py).len()
     }
 
+    /// What signal `name` is, with its unit: the doc of the core's sample field (the one
+    /// place each field is documented; the log's schemas say the same). Raises `KeyError`
+    /// for a name that is not one of `signals`.
+    fn describe(&self, name: &str) -> PyResult<String> {
+        let (_, field) = self
+            .fields
+            .iter()
+            .find(|(n, _)| n == name)
+            .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(name.to_owned()))?;
+        vlm_core::system::sample::describe(field)
+            .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(name.to_owned()))
+    }
+
     fn __repr__(&self, py: Python<'_>) -> String {
         format!(
             "Run(scenario={:?}, samples={}, signals={}, simulated_time_s={})",
@@ -188,22 +205,70 @@ impl PyRun {
     }
 }
 
+/// `log_rate_hz` of `vlm.simulate`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LogRate {
+    /// Left out: [`DEFAULT_LOG_RATE_HZ`], or every PWM period where the PWM is slower (a
+    /// default must not fail on a scenario with a slow PWM, the trap issue 10 removed).
+    Default,
+    /// `None`: the scenario's `recorder` settings.
+    Scenario,
+    /// A rate the caller asks for: one the recorder must meet (at most the PWM frequency).
+    Hz(f64),
+}
+
+/// The recorder rate `vlm.simulate` uses when `log_rate_hz` is left out, Hz.
+pub const DEFAULT_LOG_RATE_HZ: f64 = 100.0;
+
+impl<'a, 'py> FromPyObject<'a, 'py> for LogRate {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_none() { Ok(Self::Scenario) } else { Ok(Self::Hz(obj.extract()?)) }
+    }
+}
+
+impl LogRate {
+    /// `scenario` with this recorder rate.
+    ///
+    /// # Errors
+    ///
+    /// `ValueError` naming `log_rate_hz`, its value and the allowed range, for a rate the
+    /// recorder cannot meet (the check of `vlm run --log-rate`, the core's
+    /// `RecorderParams::check_requested_rate`).
+    fn apply(self, scenario: &mut Scenario) -> PyResult<()> {
+        let f_pwm_hz = scenario.valve.pwm_frequency_hz;
+        match self {
+            Self::Scenario => {}
+            Self::Default => scenario.recorder.rate_hz = DEFAULT_LOG_RATE_HZ.min(f_pwm_hz),
+            Self::Hz(rate) => {
+                RecorderParams::check_requested_rate("log_rate_hz", rate, f_pwm_hz)
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+                scenario.recorder.rate_hz = rate;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Runs `scenario` to its end and returns the recorded signals and the summary.
 ///
-/// `log_rate_hz` sets the recorder rate (rounded to a whole number of PWM periods: a rate
-/// above the PWM frequency, 200 Hz in the paper, records every period); `None` keeps the
-/// scenario's `recorder` settings (e.g. `pwm_edges`).
+/// `log_rate_hz` sets the recorder rate (rounded to a whole number of PWM periods); it must
+/// be at most the PWM frequency (200 Hz in the paper: one sample per period). Left out, it
+/// is 100 Hz, or every period where the PWM is slower; `None` keeps the scenario's
+/// `recorder` settings (e.g. `pwm_edges`).
 /// The GIL is released while the simulation runs; Ctrl-C stops it within milliseconds and
 /// raises `KeyboardInterrupt`.
 ///
-/// Signal names (`Run.signals`): `tank.pressure_pa`, `tank.propellant_kg`;
-/// `valve{c}.voltage_v`, `.duty`, `.current_a`, `.plunger_position_m`,
-/// `.plunger_velocity_m_s`, `.magnetic_force_n`, `.mass_flow_kg_s`; `thruster{c}.thrust_n`,
-/// `.thrust_command_n`, `.chamber_pressure_pa`, `.nozzle_mass_flow_kg_s`,
-/// `.specific_impulse_s`, ... (every other field of a channel sample); `attitude.euler_deg.roll`
-/// (`.pitch`, `.yaw`), `attitude.quaternion.w` (`.x`, `.y`, `.z`), `attitude.rate_rad_s.x`,
-/// ...; `total_thrust_n`, `total_impulse_n_s`, `propellant_expelled_kg`,
-/// `mean_specific_impulse_s`.
+/// Signal names (`Run.signals`; `Run.describe(name)` says what each is): `tank.<f>` (the
+/// tank's fields: `pressure_pa`, `propellant_kg`); `thruster{c}.<f>` (`thrust_n`,
+/// `thrust_command_n`, `chamber_pressure_pa`, `nozzle_mass_flow_kg_s`, ...) and
+/// `valve{c}.<f>` (`voltage_v`, `duty`, `current_a`, `mass_flow_kg_s`, ...) of channel `c`;
+/// `attitude.euler_deg.roll` (`.pitch`, `.yaw`), `attitude.quaternion.w` (`.x`, `.y`,
+/// `.z`), `attitude.rate_rad_s.x`, ...; `total_thrust_n`, `total_impulse_n_s`,
+/// `propellant_expelled_kg`, `mean_specific_impulse_s`, `total_electrical_power_w`. The
+/// fields are those of the core's sample parts (`vlm-core`'s `system::sample`), the same as
+/// the log's `vlm.*` messages.
 ///
 /// Raises `ScenarioError` for a scenario that fails validation, `SimulationError` (naming
 /// the time and the state component) when the integration fails, `ValueError` for a bad
@@ -211,24 +276,10 @@ impl PyRun {
 /// that will give wrong results) and runs anyway, and one after a fast-stepping run whose
 /// fit's estimated error exceeds the accuracy contract (`summary["fast"]`).
 #[pyfunction]
-#[pyo3(signature = (scenario, *, log_rate_hz = Some(100.0)), text_signature = "(scenario, *, log_rate_hz=100.0)")]
-pub fn simulate(
-    py: Python<'_>,
-    scenario: &Bound<'_, PyScenario>,
-    log_rate_hz: Option<f64>,
-) -> PyResult<PyRun> {
+#[pyo3(signature = (scenario, *, log_rate_hz = LogRate::Default), text_signature = "(scenario, *, log_rate_hz=100.0)")]
+pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<PyRun> {
     let mut sc = scenario.get().inner.clone();
-    if let Some(rate) = log_rate_hz {
-        if !(rate.is_finite() && rate > 0.0 && rate <= 1e6) {
-            return Err(PyValueError::new_err(format!(
-                "log_rate_hz = {rate}: must be > 0 and at most 1e6 Hz"
-            )));
-        }
-        // At most one sample per PWM period: a higher rate records every period. (Not an
-        // error as for `vlm run --log-rate`: the default 100 Hz cannot be told from a rate
-        // the caller gave, and a scenario with a slower PWM must not fail on a default.)
-        sc.recorder.rate_hz = rate.min(sc.valve.pwm_frequency_hz);
-    }
+    log_rate_hz.apply(&mut sc)?;
     let user_warning = py.get_type::<PyUserWarning>();
     for w in sc.warnings() {
         let message = CString::new(w.to_string()).unwrap_or_default();
@@ -255,5 +306,28 @@ pub fn simulate(
         summary: serde_json::to_value(&recorded.summary).unwrap_or(Value::Null),
         scenario: sc,
         events: recorded.events,
+        fields: recorded.names.iter().cloned().zip(recorded.fields.iter().copied()).collect(),
     })
+}
+
+/// The core's sample parts and their fields, `{part: [(field, description), ...]}` (for the
+/// test that the log, the signals and the core agree field for field).
+#[pyfunction]
+pub fn _sample_parts(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    use vlm_core::system::{
+        AttitudeSample, FieldDoc, SamplePart, TankSample, ThrusterSample, TotalsSample, ValveSample,
+    };
+    let out = PyDict::new(py);
+    let parts: [(&str, &[FieldDoc]); 5] = [
+        ("tank", TankSample::FIELDS),
+        ("thruster", ThrusterSample::FIELDS),
+        ("valve", ValveSample::FIELDS),
+        ("attitude", AttitudeSample::FIELDS),
+        ("totals", TotalsSample::FIELDS),
+    ];
+    for (part, fields) in parts {
+        let list: Vec<(&str, String)> = fields.iter().map(|f| (f.name, f.description())).collect();
+        out.set_item(part, list)?;
+    }
+    Ok(out)
 }

@@ -1,11 +1,11 @@
 //! The log's message types (JSON-encoded) and their JSON Schemas, by concern:
-//! [`payloads`] (the `vlm.*` message of each part of a sample, and the rounding of its
-//! floats), [`foxglove`] (Foxglove's `Time`, `FrameTransform` and `Log`, with their
+//! [`payloads`] (the `vlm.*` message of each part of a sample, the core's part serialised
+//! as it is, and the rounding of its floats), [`foxglove`] (Foxglove's `Time`, `FrameTransform` and `Log`, with their
 //! schemas) and [`schemas`] (the generated `vlm.*` schemas and the field descriptions).
 //!
 //! The `vlm.*` schemas are generated from the serde value of a default message, so they
 //! always describe exactly the fields written; each field gets a description from
-//! [`schemas::describe`]. The two Foxglove schemas are written out to match Foxglove's well-known
+//! [`schemas::describe`] (the core's field docs). The two Foxglove schemas are written out to match Foxglove's well-known
 //! `foxglove.FrameTransform` and `foxglove.Log`.
 
 pub mod foxglove;
@@ -13,7 +13,7 @@ pub mod payloads;
 pub mod schemas;
 
 pub use foxglove::{FrameTransform, Level, LogMsg, Time};
-pub use payloads::{ThrusterMsg, ValveMsg, attitude, control, tank, totals};
+pub use payloads::{Stamped, control};
 pub use schemas::{
     SchemaDef, attitude_schema, control_schema, log_schema_def, tank_schema, tf_schema, thruster_schema,
     totals_schema, valve_schema,
@@ -32,7 +32,8 @@ mod tests {
     #[test]
     fn generated_schema_lists_every_field_of_a_message() {
         let s = thruster_schema().schema;
-        let msg = serde_json::to_value(ThrusterMsg::default()).unwrap();
+        let part = vlm_core::system::ThrusterSample::default();
+        let msg = serde_json::to_value(Stamped { time_s: 0.0, part: &part }).unwrap();
         let props = s["properties"].as_object().unwrap();
         for key in msg.as_object().unwrap().keys() {
             assert!(props.contains_key(key), "{key}");

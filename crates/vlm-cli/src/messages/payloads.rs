@@ -1,9 +1,22 @@
-//! The `vlm.*` payloads: one message per part of a sample (`/tank`, `/thruster/<c>`,
-//! `/valve/<c>`, `/attitude`, `/control`, `/totals`), built from the core's [`Sample`], with
-//! the floats rounded to [`SIGNIFICANT_DIGITS`].
+//! The `vlm.*` payloads: the core's sample parts serialised as they are ([`Stamped`]: the
+//! log's time stamp, then every field of the part), with the floats rounded to
+//! [`SIGNIFICANT_DIGITS`] by a serialiser adaptor ([`Rounded`]). A field added to a part in
+//! vlm-core (`system::sample`) is logged, and described in its schema, without an edit here.
+//!
+//! | topic | part |
+//! |---|---|
+//! | `/tank` | [`TankSample`] |
+//! | `/thruster/<c>` | [`ThrusterSample`] of channel `c` |
+//! | `/valve/<c>` | [`ValveSample`] of channel `c` |
+//! | `/attitude` | [`AttitudeSample`] |
+//! | `/totals` | [`TotalsSample`] |
+//! | `/control` | [`ControlMsg`]: the controllers' outputs gathered from the attitude and every thruster |
 
 use serde::Serialize;
-use vlm_core::system::{ChannelSample, Sample};
+use serde::ser::{self, SerializeStruct};
+#[cfg(doc)]
+use vlm_core::system::{AttitudeSample, TankSample, ThrusterSample, TotalsSample, ValveSample};
+use vlm_core::system::{Sample, SamplePart};
 
 /// Significant digits of the logged floats. The integrator's relative tolerance is 1e-6
 /// (1e-13 at the tightest the scenario allows): the digits dropped are below its error, and
@@ -27,141 +40,26 @@ pub fn r(v: f64) -> f64 {
     if p >= 0 { (v * scale).round() / scale } else { (v / scale).round() * scale }
 }
 
-fn ra<const N: usize>(a: [f64; N]) -> [f64; N] {
-    a.map(r)
-}
-
-/// `/tank`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct TankMsg {
+/// A sample part as a log message: `time_s` (exact), then the part's fields, rounded.
+#[derive(Debug, Clone, Copy)]
+pub struct Stamped<'a, P> {
     /// Simulated time, s.
     pub time_s: f64,
-    /// Tank pressure, Pa.
-    pub pressure_pa: f64,
-    /// Liquid propellant in the tank, kg.
-    pub propellant_kg: f64,
+    /// The part.
+    pub part: &'a P,
 }
 
-/// `/thruster/<c>`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct ThrusterMsg {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// Thrust, N.
-    pub thrust_n: f64,
-    /// Thrust reference of the valve loop, N.
-    pub thrust_command_n: f64,
-    /// Liquid flow into the chamber through the valve, kg/s.
-    pub valve_mass_flow_kg_s: f64,
-    /// Vaporisation rate, kg/s.
-    pub vaporization_kg_s: f64,
-    /// Nozzle mass flow, kg/s.
-    pub nozzle_mass_flow_kg_s: f64,
-    /// Instantaneous specific impulse, s.
-    pub specific_impulse_s: f64,
-    /// Chamber pressure, Pa.
-    pub chamber_pressure_pa: f64,
-    /// Chamber gas temperature, K.
-    pub chamber_temperature_k: f64,
-    /// Chip temperature, K.
-    pub chip_temperature_k: f64,
-    /// Heater power, W.
-    pub heater_power_w: f64,
-    /// Heater resistance, Ohm.
-    pub heater_resistance_ohm: f64,
-    /// Vapour volume, m^3.
-    pub vapour_volume_m3: f64,
-    /// Liquid in the chamber, kg.
-    pub chamber_liquid_kg: f64,
-    /// Vapour in the chamber, kg.
-    pub chamber_vapour_kg: f64,
-}
-
-impl ThrusterMsg {
-    /// Channel `c` of a sample.
-    pub fn new(time_s: f64, ch: &ChannelSample) -> Self {
-        Self {
-            time_s,
-            thrust_n: r(ch.thrust_n),
-            thrust_command_n: r(ch.thrust_command_n),
-            valve_mass_flow_kg_s: r(ch.valve_mass_flow_kg_s),
-            vaporization_kg_s: r(ch.vaporization_kg_s),
-            nozzle_mass_flow_kg_s: r(ch.nozzle_mass_flow_kg_s),
-            specific_impulse_s: r(ch.specific_impulse_s),
-            chamber_pressure_pa: r(ch.chamber_pressure_pa),
-            chamber_temperature_k: r(ch.chamber_temperature_k),
-            chip_temperature_k: r(ch.chip_temperature_k),
-            heater_power_w: r(ch.heater_power_w),
-            heater_resistance_ohm: r(ch.heater_resistance_ohm),
-            vapour_volume_m3: r(ch.vapour_volume_m3),
-            chamber_liquid_kg: r(ch.chamber_liquid_kg),
-            chamber_vapour_kg: r(ch.chamber_vapour_kg),
-        }
+impl<P: SamplePart> Serialize for Stamped<'_, P> {
+    fn serialize<S: ser::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut st = serializer.serialize_struct("Stamped", 1 + P::FIELDS.len())?;
+        st.serialize_field("time_s", &self.time_s)?;
+        self.part.serialize_fields(&mut RoundedFields(&mut st))?;
+        st.end()
     }
 }
 
-/// `/valve/<c>`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct ValveMsg {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// Coil voltage, V.
-    pub voltage_v: f64,
-    /// PWM duty of the current period.
-    pub duty: f64,
-    /// Coil current, A.
-    pub current_a: f64,
-    /// Plunger position, m.
-    pub plunger_position_m: f64,
-    /// Plunger velocity, m/s.
-    pub plunger_velocity_m_s: f64,
-    /// Magnetic force, N.
-    pub magnetic_force_n: f64,
-    /// Liquid flow through the valve, kg/s.
-    pub mass_flow_kg_s: f64,
-    /// Electrical power into the coil, `V i`, W.
-    pub coil_power_w: f64,
-}
-
-impl ValveMsg {
-    /// Channel `c` of a sample.
-    pub fn new(time_s: f64, ch: &ChannelSample) -> Self {
-        Self {
-            time_s,
-            voltage_v: r(ch.voltage_v),
-            duty: r(ch.duty),
-            current_a: r(ch.current_a),
-            plunger_position_m: r(ch.plunger_position_m),
-            plunger_velocity_m_s: r(ch.plunger_velocity_m_s),
-            magnetic_force_n: r(ch.magnetic_force_n),
-            mass_flow_kg_s: r(ch.valve_mass_flow_kg_s),
-            coil_power_w: r(ch.coil_power_w),
-        }
-    }
-}
-
-/// `/attitude`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct AttitudeMsg {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// `[w, x, y, z]`, body to inertial.
-    pub quaternion: [f64; 4],
-    /// Body rate, rad/s.
-    pub rate_rad_s: [f64; 3],
-    /// ZYX Euler angles `[roll, pitch, yaw]`, deg.
-    pub euler_deg: [f64; 3],
-    /// Commanded quaternion `[w, x, y, z]`.
-    pub target_quaternion: [f64; 4],
-    /// Commanded Euler angles, deg.
-    pub target_euler_deg: [f64; 3],
-    /// Angle between attitude and target, deg.
-    pub error_deg: f64,
-    /// Torque of the thrusters, N m.
-    pub torque_n_m: [f64; 3],
-}
-
-/// `/control`.
+/// `/control`: the controllers' outputs, gathered from the attitude part (the torque
+/// command and what the allocation left unmet) and every thruster (its thrust reference).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct ControlMsg {
     /// Simulated time, s.
@@ -174,61 +72,232 @@ pub struct ControlMsg {
     pub thrust_command_n: Vec<f64>,
 }
 
-/// `/totals`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct TotalsMsg {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// Sum of the four thrusts, N.
-    pub total_thrust_n: f64,
-    /// Impulse so far, N s.
-    pub total_impulse_n_s: f64,
-    /// Propellant expelled so far, kg.
-    pub propellant_expelled_kg: f64,
-    /// Specific impulse so far, s.
-    pub mean_specific_impulse_s: f64,
-    /// Electrical power of every heater and coil now, W.
-    pub total_electrical_power_w: f64,
-}
-
-/// The state topics of one sample, as messages.
-pub fn tank(s: &Sample) -> TankMsg {
-    TankMsg { time_s: s.time_s, pressure_pa: r(s.tank.pressure_pa), propellant_kg: r(s.tank.propellant_kg) }
-}
-
-/// `/attitude` of a sample.
-pub fn attitude(s: &Sample) -> AttitudeMsg {
-    let a = &s.attitude;
-    AttitudeMsg {
-        time_s: s.time_s,
-        quaternion: ra(a.quaternion),
-        rate_rad_s: ra(a.rate_rad_s),
-        euler_deg: ra(a.euler_deg),
-        target_quaternion: ra(a.target_quaternion),
-        target_euler_deg: ra(a.target_euler_deg),
-        error_deg: r(a.error_deg),
-        torque_n_m: ra(a.torque_n_m),
-    }
-}
-
 /// `/control` of a sample.
 pub fn control(s: &Sample) -> ControlMsg {
     ControlMsg {
         time_s: s.time_s,
-        torque_command_n_m: ra(s.attitude.torque_command_n_m),
-        unmet_torque_n_m: ra(s.attitude.unmet_torque_n_m),
-        thrust_command_n: s.channels().iter().map(|c| r(c.thrust_command_n)).collect(),
+        torque_command_n_m: s.attitude.torque_command_n_m.map(r),
+        unmet_torque_n_m: s.attitude.unmet_torque_n_m.map(r),
+        thrust_command_n: s.channels().iter().map(|c| r(c.thruster.thrust_command_n)).collect(),
     }
 }
 
-/// `/totals` of a sample.
-pub fn totals(s: &Sample) -> TotalsMsg {
-    TotalsMsg {
-        time_s: s.time_s,
-        total_thrust_n: r(s.total_thrust_n),
-        total_impulse_n_s: r(s.total_impulse_n_s),
-        propellant_expelled_kg: r(s.propellant_expelled_kg),
-        mean_specific_impulse_s: r(s.mean_specific_impulse_s),
-        total_electrical_power_w: r(s.total_electrical_power_w),
+/// A value serialised with every float rounded by [`r`] (at any depth: fields, array
+/// elements, options).
+#[derive(Debug, Clone, Copy)]
+pub struct Rounded<'a, T: ?Sized>(pub &'a T);
+
+impl<T: ?Sized + Serialize> Serialize for Rounded<'_, T> {
+    fn serialize<S: ser::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.0.serialize(Rounding(serializer))
+    }
+}
+
+/// Writes a part's fields into a struct being serialised, each [`Rounded`].
+struct RoundedFields<'a, S>(&'a mut S);
+
+impl<S: SerializeStruct> SerializeStruct for RoundedFields<'_, S> {
+    type Ok = ();
+    type Error = S::Error;
+    fn serialize_field<T: ?Sized + Serialize>(
+        &mut self,
+        key: &'static str,
+        value: &T,
+    ) -> Result<(), S::Error> {
+        self.0.serialize_field(key, &Rounded(value))
+    }
+    fn end(self) -> Result<(), S::Error> {
+        Ok(())
+    }
+}
+
+/// The serialiser adaptor behind [`Rounded`]: floats through [`r`], compounds wrapped so
+/// that their elements are rounded too, everything else passed on.
+struct Rounding<S>(S);
+
+/// A compound of the inner serialiser whose elements are [`Rounded`].
+struct Wrap<C>(C);
+
+macro_rules! forward {
+    ($($method:ident($ty:ty)),* $(,)?) => {
+        $(fn $method(self, v: $ty) -> Result<S::Ok, S::Error> { self.0.$method(v) })*
+    };
+}
+
+impl<S: ser::Serializer> ser::Serializer for Rounding<S> {
+    type Ok = S::Ok;
+    type Error = S::Error;
+    type SerializeSeq = Wrap<S::SerializeSeq>;
+    type SerializeTuple = Wrap<S::SerializeTuple>;
+    type SerializeTupleStruct = Wrap<S::SerializeTupleStruct>;
+    type SerializeTupleVariant = Wrap<S::SerializeTupleVariant>;
+    type SerializeMap = Wrap<S::SerializeMap>;
+    type SerializeStruct = Wrap<S::SerializeStruct>;
+    type SerializeStructVariant = Wrap<S::SerializeStructVariant>;
+
+    forward!(
+        serialize_bool(bool),
+        serialize_i8(i8),
+        serialize_i16(i16),
+        serialize_i32(i32),
+        serialize_i64(i64),
+        serialize_u8(u8),
+        serialize_u16(u16),
+        serialize_u32(u32),
+        serialize_u64(u64),
+        serialize_f32(f32),
+        serialize_char(char),
+        serialize_str(&str),
+        serialize_bytes(&[u8]),
+    );
+
+    fn serialize_f64(self, v: f64) -> Result<S::Ok, S::Error> {
+        self.0.serialize_f64(r(v))
+    }
+    fn serialize_none(self) -> Result<S::Ok, S::Error> {
+        self.0.serialize_none()
+    }
+    fn serialize_some<T: ?Sized + Serialize>(self, value: &T) -> Result<S::Ok, S::Error> {
+        self.0.serialize_some(&Rounded(value))
+    }
+    fn serialize_unit(self) -> Result<S::Ok, S::Error> {
+        self.0.serialize_unit()
+    }
+    fn serialize_unit_struct(self, name: &'static str) -> Result<S::Ok, S::Error> {
+        self.0.serialize_unit_struct(name)
+    }
+    fn serialize_unit_variant(
+        self,
+        name: &'static str,
+        index: u32,
+        variant: &'static str,
+    ) -> Result<S::Ok, S::Error> {
+        self.0.serialize_unit_variant(name, index, variant)
+    }
+    fn serialize_newtype_struct<T: ?Sized + Serialize>(
+        self,
+        name: &'static str,
+        value: &T,
+    ) -> Result<S::Ok, S::Error> {
+        self.0.serialize_newtype_struct(name, &Rounded(value))
+    }
+    fn serialize_newtype_variant<T: ?Sized + Serialize>(
+        self,
+        name: &'static str,
+        index: u32,
+        variant: &'static str,
+        value: &T,
+    ) -> Result<S::Ok, S::Error> {
+        self.0.serialize_newtype_variant(name, index, variant, &Rounded(value))
+    }
+    fn serialize_seq(self, len: Option<usize>) -> Result<Self::SerializeSeq, S::Error> {
+        self.0.serialize_seq(len).map(Wrap)
+    }
+    fn serialize_tuple(self, len: usize) -> Result<Self::SerializeTuple, S::Error> {
+        self.0.serialize_tuple(len).map(Wrap)
+    }
+    fn serialize_tuple_struct(
+        self,
+        name: &'static str,
+        len: usize,
+    ) -> Result<Self::SerializeTupleStruct, S::Error> {
+        self.0.serialize_tuple_struct(name, len).map(Wrap)
+    }
+    fn serialize_tuple_variant(
+        self,
+        name: &'static str,
+        index: u32,
+        variant: &'static str,
+        len: usize,
+    ) -> Result<Self::SerializeTupleVariant, S::Error> {
+        self.0.serialize_tuple_variant(name, index, variant, len).map(Wrap)
+    }
+    fn serialize_map(self, len: Option<usize>) -> Result<Self::SerializeMap, S::Error> {
+        self.0.serialize_map(len).map(Wrap)
+    }
+    fn serialize_struct(self, name: &'static str, len: usize) -> Result<Self::SerializeStruct, S::Error> {
+        self.0.serialize_struct(name, len).map(Wrap)
+    }
+    fn serialize_struct_variant(
+        self,
+        name: &'static str,
+        index: u32,
+        variant: &'static str,
+        len: usize,
+    ) -> Result<Self::SerializeStructVariant, S::Error> {
+        self.0.serialize_struct_variant(name, index, variant, len).map(Wrap)
+    }
+}
+
+/// Implements a compound trait for [`Wrap`]: each element method passes its value on
+/// [`Rounded`], `end` passes on.
+macro_rules! wrap_compound {
+    ($trait:ident, $method:ident $(, $key:ty)?) => {
+        impl<C: ser::$trait> ser::$trait for Wrap<C> {
+            type Ok = C::Ok;
+            type Error = C::Error;
+            fn $method<T: ?Sized + Serialize>(&mut self, $(key: $key,)? value: &T) -> Result<(), C::Error> {
+                self.0.$method($(wrap_compound!(@key key, $key),)? &Rounded(value))
+            }
+            fn end(self) -> Result<C::Ok, C::Error> {
+                self.0.end()
+            }
+        }
+    };
+    (@key $k:ident, $key:ty) => { $k };
+}
+
+wrap_compound!(SerializeSeq, serialize_element);
+wrap_compound!(SerializeTuple, serialize_element);
+wrap_compound!(SerializeTupleStruct, serialize_field);
+wrap_compound!(SerializeTupleVariant, serialize_field);
+wrap_compound!(SerializeStruct, serialize_field, &'static str);
+wrap_compound!(SerializeStructVariant, serialize_field, &'static str);
+
+impl<C: ser::SerializeMap> ser::SerializeMap for Wrap<C> {
+    type Ok = C::Ok;
+    type Error = C::Error;
+    fn serialize_key<T: ?Sized + Serialize>(&mut self, key: &T) -> Result<(), C::Error> {
+        self.0.serialize_key(key)
+    }
+    fn serialize_value<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), C::Error> {
+        self.0.serialize_value(&Rounded(value))
+    }
+    fn end(self) -> Result<C::Ok, C::Error> {
+        self.0.end()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vlm_core::system::{AttitudeSample, ThrusterSample};
+
+    #[test]
+    fn a_stamped_part_is_its_fields_rounded_after_an_exact_time() {
+        let part = ThrusterSample { thrust_n: 9.607594690106538e-7, ..ThrusterSample::default() };
+        let msg = Stamped { time_s: 0.123_456_789_012_345_67, part: &part };
+        // The text has the time stamp, then the core's fields in the core's order.
+        let text = serde_json::to_string(&msg).unwrap();
+        let mut names = vec!["time_s"];
+        names.extend(ThrusterSample::FIELDS.iter().map(|f| f.name));
+        let at: Vec<usize> = names.iter().map(|n| text.find(&format!("\"{n}\":")).unwrap()).collect();
+        assert!(at.windows(2).all(|w| w[0] < w[1]), "{text}");
+        assert_eq!(text.matches(':').count(), names.len());
+        let v = serde_json::to_value(msg).unwrap();
+        assert_eq!(v["time_s"], 0.123_456_789_012_345_67);
+        assert_eq!(v["thrust_n"], r(9.607594690106538e-7));
+    }
+
+    #[test]
+    fn arrays_are_rounded_element_by_element() {
+        let part = AttitudeSample {
+            quaternion: [0.1234567890123456, 1.0, -2.0e-13 / 3.0, 0.0],
+            ..AttitudeSample::default()
+        };
+        let v = serde_json::to_value(Stamped { time_s: 0.0, part: &part }).unwrap();
+        let q: Vec<f64> = v["quaternion"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert_eq!(q, part.quaternion.map(r).to_vec());
+        assert_ne!(q[0], part.quaternion[0]);
     }
 }

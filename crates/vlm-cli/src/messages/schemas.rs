@@ -1,61 +1,22 @@
 //! The JSON Schemas of the log: the `vlm.*` ones generated from the serde value of a default
 //! message, so they always describe exactly the fields written, each field with its
-//! description ([`describe`]); the Foxglove ones from [`super::foxglove`].
+//! description ([`describe`], from the core's one definition of a sample); the Foxglove ones from [`super::foxglove`].
 
 use serde::Serialize;
 use serde_json::{Map, Value, json};
 
 use super::DIALECT;
 use super::foxglove::{frame_transform_schema, log_schema};
-use super::payloads::{AttitudeMsg, ControlMsg, TankMsg, ThrusterMsg, TotalsMsg, ValveMsg};
+use super::payloads::{ControlMsg, Stamped};
+use vlm_core::system::{AttitudeSample, SamplePart, TankSample, ThrusterSample, TotalsSample, ValveSample};
 
-/// Description of a field, by name (units are in the names too).
-pub fn describe(field: &str) -> Option<&'static str> {
-    Some(match field {
-        "time_s" => "Simulated time since the start of the run, s",
-        "pressure_pa" => "Tank pressure (N2 blanket, isothermal, eq. 36), Pa",
-        "propellant_kg" => "Liquid propellant left in the tank, kg",
-        "thrust_n" => "Thrust, eq. (1), N",
-        "thrust_command_n" => "Thrust reference of the valve loop (PI, eq. 38), N",
-        "valve_mass_flow_kg_s" => "Liquid mass flow through the valve into the chamber, eq. (35), kg/s",
-        "vaporization_kg_s" => "Vaporisation rate in the chamber, eq. (18), kg/s",
-        "nozzle_mass_flow_kg_s" => "Mass flow through the nozzle, eq. (15), kg/s",
-        "specific_impulse_s" => "Instantaneous specific impulse F / (m3 g0), s",
-        "chamber_pressure_pa" => "Chamber pressure, Pa",
-        "chamber_temperature_k" => "Chamber gas temperature, K",
-        "chip_temperature_k" => "Chip (heater) temperature, eq. (23), K",
-        "heater_power_w" => "Heater power, W",
-        "heater_resistance_ohm" => "Heater resistance, eq. (24), Ohm",
-        "vapour_volume_m3" => "Vapour volume in the chamber, m^3",
-        "chamber_liquid_kg" => "Liquid mass in the chamber, kg",
-        "chamber_vapour_kg" => "Vapour mass in the chamber, kg",
-        "mass_flow_kg_s" => "Liquid mass flow through the valve, eq. (35), kg/s",
-        "voltage_v" => "Coil voltage at this instant, V",
-        "duty" => "PWM duty of the current period, in [0, 1]",
-        "current_a" => "Coil current, A",
-        "plunger_position_m" => "Plunger position from the seat, m",
-        "plunger_velocity_m_s" => "Plunger velocity, m/s",
-        "magnetic_force_n" => "Magnetic force on the plunger, N",
-        "quaternion" => "Attitude quaternion [w, x, y, z], body to inertial",
-        "rate_rad_s" => "Body rate [x, y, z] in body axes, rad/s",
-        "euler_deg" => "ZYX Euler angles [roll, pitch, yaw], deg",
-        "target_quaternion" => {
-            "Commanded attitude quaternion [w, x, y, z] (identity when attitude control is off)"
-        }
-        "target_euler_deg" => "Commanded ZYX Euler angles [roll, pitch, yaw], deg",
-        "error_deg" => "Angle between the attitude and the commanded attitude, deg",
-        "torque_n_m" => "Torque of the four thrusters in body axes, eq. (9), N m",
-        "torque_command_n_m" => {
-            "Torque commanded by the attitude PD law (37) in body axes (zero when off), N m"
-        }
-        "total_thrust_n" => "Sum of the four thrusts, N",
-        "total_impulse_n_s" => "Impulse of the four thrusters so far, N s",
-        "propellant_expelled_kg" => "Propellant expelled through the nozzles so far, kg",
-        "mean_specific_impulse_s" => "Specific impulse of the run so far, eq. (7), s",
-        "coil_power_w" => "Electrical power into the valve coil, V i, W",
-        "total_electrical_power_w" => "Electrical power of every heater and valve coil at this instant, W",
-        _ => return None,
-    })
+/// Description of a field, by name: the log's time stamp, or a sample field (its doc in
+/// vlm-core's `system::sample`, the one place the fields are documented).
+pub fn describe(field: &str) -> Option<String> {
+    match field {
+        "time_s" => Some("Simulated time since the start of the run, s.".to_owned()),
+        _ => vlm_core::system::sample::describe(field),
+    }
 }
 
 /// A JSON Schema describing `value`'s shape (objects with all their fields required and no
@@ -91,9 +52,9 @@ fn schema_of_value(value: &Value, field: Option<&str>) -> Value {
     schema
 }
 
-/// The JSON Schema of message type `T`, generated from its default value.
-fn generated<T: Serialize + Default>(title: &str, description: &str) -> Value {
-    generated_from(&T::default(), title, description)
+/// The JSON Schema of the message of sample part `P`, generated from its default value.
+fn generated<P: SamplePart>(title: &str, description: &str) -> Value {
+    generated_from(&Stamped { time_s: 0.0, part: &P::default() }, title, description)
 }
 
 /// [`generated`] from an example message (arrays take its lengths).
@@ -119,14 +80,14 @@ pub struct SchemaDef {
 
 /// Schema of `/tank`.
 pub fn tank_schema() -> SchemaDef {
-    SchemaDef { name: "vlm.Tank", schema: generated::<TankMsg>("vlm.Tank", "The shared propellant tank") }
+    SchemaDef { name: "vlm.Tank", schema: generated::<TankSample>("vlm.Tank", "The shared propellant tank") }
 }
 
 /// Schema of `/thruster/<c>`.
 pub fn thruster_schema() -> SchemaDef {
     SchemaDef {
         name: "vlm.Thruster",
-        schema: generated::<ThrusterMsg>(
+        schema: generated::<ThrusterSample>(
             "vlm.Thruster",
             "One thruster: thrust, mass flows, chamber and heater state",
         ),
@@ -137,7 +98,7 @@ pub fn thruster_schema() -> SchemaDef {
 pub fn valve_schema() -> SchemaDef {
     SchemaDef {
         name: "vlm.Valve",
-        schema: generated::<ValveMsg>(
+        schema: generated::<ValveSample>(
             "vlm.Valve",
             "One solenoid microvalve: drive, coil, plunger and liquid flow",
         ),
@@ -148,9 +109,9 @@ pub fn valve_schema() -> SchemaDef {
 pub fn attitude_schema() -> SchemaDef {
     SchemaDef {
         name: "vlm.Attitude",
-        schema: generated::<AttitudeMsg>(
+        schema: generated::<AttitudeSample>(
             "vlm.Attitude",
-            "Spacecraft attitude, rate, commanded attitude and error",
+            "Spacecraft attitude, rate, commanded attitude, error and torques",
         ),
     }
 }
@@ -172,7 +133,7 @@ pub fn control_schema(thrusters: usize) -> SchemaDef {
 pub fn totals_schema() -> SchemaDef {
     SchemaDef {
         name: "vlm.Totals",
-        schema: generated::<TotalsMsg>(
+        schema: generated::<TotalsSample>(
             "vlm.Totals",
             "Propulsion totals: thrust, impulse, propellant, specific impulse",
         ),

@@ -6,6 +6,7 @@
 //! - [`simulation`]: the event-driven run loop (PWM edges and controller samples are
 //!   interval ends, never inside a step) and the recorder interface.
 //! - [`period_map`]: one channel over one PWM period, for linearisation.
+//! - [`sample`]: what a run records at one instant, in parts, each field documented once.
 //! - `stepping`: one channel's integrator behind one interface, and event location.
 //! - [`summary`]: the run summary and the loop-response metrics.
 
@@ -14,13 +15,15 @@ pub mod channel;
 mod coupled;
 pub mod model;
 pub mod period_map;
+pub mod sample;
 pub mod simulation;
 mod stepping;
 pub mod summary;
 
 pub use channel::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, ChannelOutputs};
-pub use model::{
-    AttitudeSample, ChannelSample, Layout, MAX_STATES, MAX_THRUSTERS, Model, Mounting, Sample, State,
-    TankSample,
+pub use model::{Layout, MAX_STATES, MAX_THRUSTERS, Model, Mounting, State};
+pub use sample::{
+    AttitudeSample, ChannelSample, FieldDoc, Sample, SamplePart, TankSample, ThrusterSample, TotalsSample,
+    ValveSample,
 };
 pub use simulation::{Observer, RunSummary, Simulation, SimulationError};

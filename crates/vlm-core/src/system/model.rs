@@ -23,10 +23,8 @@
 //! components, [`MAX_THRUSTERS`] thrusters) of which the first [`Layout::len`] are used:
 //! no allocation, whatever the layout.
 
-use nalgebra::{SVector, Vector3, Vector4};
-use serde::Serialize;
-
 use super::channel::Channel;
+use super::sample::{ChannelSample, Sample};
 use crate::attitude::{RigidBody, quaternion};
 use crate::faults::PlungerHold;
 use crate::integrators::{OdeSystem, roots};
@@ -34,6 +32,7 @@ use crate::tank::Tank;
 use crate::thruster::ChamberState;
 use crate::thruster::vaporization;
 use crate::valve::{PlungerMode, Valve, ValveInputs, ValveRates, ValveState};
+use nalgebra::{SVector, Vector3, Vector4};
 
 /// Most valve + thruster channels of one system: the one capacity constant, the
 /// allocation's (a layer below), which the fixed-size per-channel storage shares.
@@ -262,140 +261,6 @@ pub struct Held<'a> {
     pub tank_feeds: bool,
 }
 
-/// Everything one channel does at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct ChannelSample {
-    /// Thrust, N (eq. (1)).
-    pub thrust_n: f64,
-    /// Thrust command (valve-loop reference), N.
-    pub thrust_command_n: f64,
-    /// Liquid flow through the valve `m1`, kg/s (eq. (35)).
-    pub valve_mass_flow_kg_s: f64,
-    /// Vaporisation rate `m2`, kg/s (eq. (18)).
-    pub vaporization_kg_s: f64,
-    /// Nozzle mass flow `m3`, kg/s (eq. (15)/(3)).
-    pub nozzle_mass_flow_kg_s: f64,
-    /// Instantaneous specific impulse `F / (m3 g)`, s.
-    pub specific_impulse_s: f64,
-    /// Chamber pressure `p1`, Pa.
-    pub chamber_pressure_pa: f64,
-    /// Chamber gas temperature, K.
-    pub chamber_temperature_k: f64,
-    /// Chip temperature `T_n`, K.
-    pub chip_temperature_k: f64,
-    /// Heater power, W.
-    pub heater_power_w: f64,
-    /// Heater resistance, Ohm (eq. (24)).
-    pub heater_resistance_ohm: f64,
-    /// Vapour volume `V`, m^3.
-    pub vapour_volume_m3: f64,
-    /// Liquid mass in the chamber, kg.
-    pub chamber_liquid_kg: f64,
-    /// Vapour mass in the chamber, kg.
-    pub chamber_vapour_kg: f64,
-    /// Coil voltage now, V.
-    pub voltage_v: f64,
-    /// PWM duty of the current period.
-    pub duty: f64,
-    /// Coil current, A.
-    pub current_a: f64,
-    /// Plunger position, m.
-    pub plunger_position_m: f64,
-    /// Plunger velocity (quasi-steady), m/s.
-    pub plunger_velocity_m_s: f64,
-    /// Magnetic force, N.
-    pub magnetic_force_n: f64,
-    /// Electrical power into the valve coil, `V i`, W.
-    pub coil_power_w: f64,
-}
-
-/// The tank at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct TankSample {
-    /// Tank pressure, Pa.
-    pub pressure_pa: f64,
-    /// Liquid propellant in the tank, kg.
-    pub propellant_kg: f64,
-}
-
-/// The attitude at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct AttitudeSample {
-    /// Quaternion `[w, x, y, z]`, body to inertial.
-    pub quaternion: [f64; 4],
-    /// Body rate, rad/s.
-    pub rate_rad_s: [f64; 3],
-    /// ZYX Euler angles `[roll, pitch, yaw]`, deg.
-    pub euler_deg: [f64; 3],
-    /// Commanded quaternion `[w, x, y, z]` (identity when attitude control is off).
-    pub target_quaternion: [f64; 4],
-    /// Commanded ZYX Euler angles `[roll, pitch, yaw]`, deg.
-    pub target_euler_deg: [f64; 3],
-    /// Angle between attitude and target, deg.
-    pub error_deg: f64,
-    /// Torque commanded by the PD law (37), N m (zero when off).
-    pub torque_command_n_m: [f64; 3],
-    /// Part of the commanded torque the allocation could not deliver within the thrust
-    /// limits (command minus allocated `B F`), N m (zero when off).
-    pub unmet_torque_n_m: [f64; 3],
-    /// Torque the thrusters deliver now (eq. (9)), N m.
-    pub torque_n_m: [f64; 3],
-}
-
-/// The whole system at one instant. Serialised with `channels` the list of the
-/// [`Self::channel_count`] channels' samples.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Sample {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// Simulated time, ns, from an integer tick count (exact).
-    pub time_ns: u64,
-    /// The tank.
-    pub tank: TankSample,
-    /// Number of channels: the first this many of `channel_samples` are filled in.
-    pub channel_count: usize,
-    /// The channels (the first [`Self::channel_count`]; see [`Self::channels`]).
-    pub channel_samples: [ChannelSample; MAX_THRUSTERS],
-    /// Attitude.
-    pub attitude: AttitudeSample,
-    /// Total thrust, N.
-    pub total_thrust_n: f64,
-    /// Total impulse so far, N s.
-    pub total_impulse_n_s: f64,
-    /// Propellant expelled so far, kg.
-    pub propellant_expelled_kg: f64,
-    /// Specific impulse so far, eq. (7), s.
-    pub mean_specific_impulse_s: f64,
-    /// Electrical power of every heater and valve coil now, W.
-    pub total_electrical_power_w: f64,
-}
-
-impl Serialize for Sample {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeStruct;
-        let mut st = serializer.serialize_struct("Sample", 10)?;
-        st.serialize_field("time_s", &self.time_s)?;
-        st.serialize_field("time_ns", &self.time_ns)?;
-        st.serialize_field("tank", &self.tank)?;
-        st.serialize_field("channels", self.channels())?;
-        st.serialize_field("attitude", &self.attitude)?;
-        st.serialize_field("total_thrust_n", &self.total_thrust_n)?;
-        st.serialize_field("total_impulse_n_s", &self.total_impulse_n_s)?;
-        st.serialize_field("propellant_expelled_kg", &self.propellant_expelled_kg)?;
-        st.serialize_field("mean_specific_impulse_s", &self.mean_specific_impulse_s)?;
-        st.serialize_field("total_electrical_power_w", &self.total_electrical_power_w)?;
-        st.end()
-    }
-}
-
-impl Sample {
-    /// The channels' samples.
-    #[inline]
-    pub fn channels(&self) -> &[ChannelSample] {
-        &self.channel_samples[..self.channel_count]
-    }
-}
-
 impl Model {
     /// Assembles the model from its channels and where each thruster sits (the same number
     /// of each, 1 to [`MAX_THRUSTERS`]; more are dropped).
@@ -570,7 +435,7 @@ impl Model {
         if let Some(s) = sample {
             let n = lay.channels;
             s.channel_count = n;
-            s.tank = TankSample { pressure_pa: p_tank, propellant_kg: y[TANK_LIQUID] };
+            s.tank = super::sample::TankSample { pressure_pa: p_tank, propellant_kg: y[TANK_LIQUID] };
             let q = self.quaternion(y);
             let w = self.rate(y);
             let e = quaternion::to_euler_zyx(&q);
@@ -579,14 +444,14 @@ impl Model {
             s.attitude.euler_deg =
                 [e.roll_rad.to_degrees(), e.pitch_rad.to_degrees(), e.yaw_rad.to_degrees()];
             s.attitude.torque_n_m = [torque[0], torque[1], torque[2]];
-            s.total_thrust_n = s.channel_samples[..n].iter().map(|c| c.thrust_n).sum();
-            s.total_electrical_power_w =
-                s.channel_samples[..n].iter().map(|c| c.heater_power_w + c.coil_power_w).sum();
-            s.total_impulse_n_s = (0..n).map(|c| y[lay.impulse(c)]).sum();
-            s.propellant_expelled_kg = (0..n).map(|c| y[lay.expelled(c)]).sum();
-            s.mean_specific_impulse_s = if s.propellant_expelled_kg > 0.0 {
-                s.total_impulse_n_s
-                    / (s.propellant_expelled_kg * crate::thruster::nozzle::STANDARD_GRAVITY_M_S2)
+            s.totals.total_thrust_n = s.channel_samples[..n].iter().map(|c| c.thruster.thrust_n).sum();
+            s.totals.total_electrical_power_w =
+                s.channel_samples[..n].iter().map(|c| c.thruster.heater_power_w + c.valve.coil_power_w).sum();
+            s.totals.total_impulse_n_s = (0..n).map(|c| y[lay.impulse(c)]).sum();
+            s.totals.propellant_expelled_kg = (0..n).map(|c| y[lay.expelled(c)]).sum();
+            s.totals.mean_specific_impulse_s = if s.totals.propellant_expelled_kg > 0.0 {
+                s.totals.total_impulse_n_s
+                    / (s.totals.propellant_expelled_kg * crate::thruster::nozzle::STANDARD_GRAVITY_M_S2)
             } else {
                 0.0
             };
@@ -726,25 +591,26 @@ impl Channel {
             self.energy_rates(yc, voltage_v, power, p1, m1, cr.vaporization_kg_s, d);
         }
         if let Some(ch) = sample {
-            ch.thrust_n = cr.nozzle.thrust_n;
-            ch.valve_mass_flow_kg_s = m1;
-            ch.vaporization_kg_s = cr.vaporization_kg_s;
-            ch.nozzle_mass_flow_kg_s = cr.nozzle.mass_flow_kg_s;
-            ch.specific_impulse_s = cr.nozzle.specific_impulse_s();
-            ch.chamber_pressure_pa = p1;
-            ch.chamber_temperature_k = if p1 > 0.0 { cr.nozzle.chamber_temperature_k } else { 0.0 };
-            ch.chip_temperature_k = chamber.chip_temperature_k;
-            ch.heater_power_w = power;
-            ch.heater_resistance_ohm = heater.resistance_at_ohm(chamber.chip_temperature_k);
-            ch.vapour_volume_m3 = cr.vapour_volume_m3;
-            ch.chamber_liquid_kg = chamber.liquid_mass_kg;
-            ch.chamber_vapour_kg = chamber.vapour_mass_kg;
-            ch.voltage_v = voltage_v;
-            ch.current_a = yc[channel::CURRENT];
-            ch.plunger_position_m = yc[channel::POSITION];
-            ch.plunger_velocity_m_s = vr.velocity_m_s;
-            ch.magnetic_force_n = vr.magnetic_force_n;
-            ch.coil_power_w = voltage_v * yc[channel::CURRENT];
+            ch.thruster.thrust_n = cr.nozzle.thrust_n;
+            ch.thruster.valve_mass_flow_kg_s = m1;
+            ch.valve.mass_flow_kg_s = m1;
+            ch.thruster.vaporization_kg_s = cr.vaporization_kg_s;
+            ch.thruster.nozzle_mass_flow_kg_s = cr.nozzle.mass_flow_kg_s;
+            ch.thruster.specific_impulse_s = cr.nozzle.specific_impulse_s();
+            ch.thruster.chamber_pressure_pa = p1;
+            ch.thruster.chamber_temperature_k = if p1 > 0.0 { cr.nozzle.chamber_temperature_k } else { 0.0 };
+            ch.thruster.chip_temperature_k = chamber.chip_temperature_k;
+            ch.thruster.heater_power_w = power;
+            ch.thruster.heater_resistance_ohm = heater.resistance_at_ohm(chamber.chip_temperature_k);
+            ch.thruster.vapour_volume_m3 = cr.vapour_volume_m3;
+            ch.thruster.chamber_liquid_kg = chamber.liquid_mass_kg;
+            ch.thruster.chamber_vapour_kg = chamber.vapour_mass_kg;
+            ch.valve.voltage_v = voltage_v;
+            ch.valve.current_a = yc[channel::CURRENT];
+            ch.valve.plunger_position_m = yc[channel::POSITION];
+            ch.valve.plunger_velocity_m_s = vr.velocity_m_s;
+            ch.valve.magnetic_force_n = vr.magnetic_force_n;
+            ch.valve.coil_power_w = voltage_v * yc[channel::CURRENT];
         }
         cr.nozzle.thrust_n
     }

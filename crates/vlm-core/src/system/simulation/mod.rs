@@ -43,8 +43,9 @@ use super::channel::Channel;
 use super::coupled::CoupledStepper;
 use super::model::{
     self, CH_STATES, CH_STATES_ENERGY, ChannelHeld, CurrentReference, Held, MAX_THRUSTERS, Model, Mounting,
-    Sample, State, TANK_LIQUID, ch,
+    State, TANK_LIQUID, ch,
 };
+use super::sample::Sample;
 use super::stepping::{STEP_MEMORY_SLOTS, SegmentStart, Stepper, event_slot};
 pub use super::summary::{AttitudeResponse, EnergySummary, RunSummary, ThrusterEnergy, ValveStep};
 use crate::attitude::{Allocator, EulerZyx, RigidBody, quaternion};

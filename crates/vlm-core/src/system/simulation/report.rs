@@ -78,8 +78,8 @@ where
         sample.time_s = t;
         sample.time_ns = Self::time_ns(t);
         for c in 0..self.n {
-            sample.channel_samples[c].thrust_command_n = self.channels[c].thrust_ref_n;
-            sample.channel_samples[c].duty = self.channels[c].duty;
+            sample.channel_samples[c].thruster.thrust_command_n = self.channels[c].thrust_ref_n;
+            sample.channel_samples[c].valve.duty = self.channels[c].duty;
         }
         let target = self.attitude_target.unwrap_or_else(quaternion::identity);
         let e = quaternion::to_euler_zyx(&target);
