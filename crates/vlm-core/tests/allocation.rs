@@ -1,10 +1,10 @@
 //! Tests of `vlm_core::attitude::allocation` against independent truths: the paper's closed
-//! form (`ThrusterGeometry::allocate`, bit for bit), and a brute-force enumeration of every
-//! active set for bounded least squares on random layouts.
+//! form stated here from its definition ([`closed_form`], bit for bit), and a brute-force
+//! enumeration of every active set for bounded least squares on random layouts.
 
 #![allow(clippy::float_cmp)]
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3, Vector4};
 use vlm_core::attitude::{
     AllocationError, AllocationMethod, Allocator, DEFAULT_MAX_THRUST_N, MAX_THRUSTERS, ThrusterGeometry,
 };
@@ -50,6 +50,36 @@ fn demand(rng: &mut Rng, reach: f64) -> Vector3<f64> {
     rng.unit() * reach * 10f64.powf(rng.range(-3.0, 0.5))
 }
 
+/// The paper's allocation (section III; docs/model.md §9b "Allocation") from its
+/// definition, for four thrusters with one limit `f_max`: on the line `F = B⁺ M + λ n` of the
+/// solutions of `B F = M`, the smallest `λ` with `F ≥ 0` when the null vector `n` is strictly
+/// positive (else `B⁺ M` clipped at 0), then the whole vector scaled by `f_max / max F_i`
+/// if that is below 1; no thrust for a non-finite request or a zero limit. Returns the
+/// thrusts, their torque `B F` and whether the request was cut.
+fn closed_form(g: &ThrusterGeometry, m: &Vector3<f64>, f_max: f64) -> (Vector4<f64>, Vector3<f64>, bool) {
+    let requested_nonzero = m.iter().any(|&v| v != 0.0);
+    let none = (Vector4::zeros(), Vector3::zeros(), requested_nonzero);
+    if f_max.is_nan() || f_max <= 0.0 || m.iter().any(|v| !v.is_finite()) {
+        return none;
+    }
+    let Some(pinv) = g.pseudo_inverse() else { return none };
+    let f0 = pinv * m;
+    let (mut f, mut saturated) = if let Some(n) = g.null_vector().filter(|n| n.min() > 1e-9) {
+        let lambda = (0..4).map(|i| -f0[i] / n[i]).fold(f64::NEG_INFINITY, f64::max);
+        ((f0 + lambda * n).map(|v| v.max(0.0)), false)
+    } else {
+        let clipped = f0.map(|v| v.max(0.0));
+        (clipped, clipped != f0)
+    };
+    if f.max() > f_max {
+        let top = f.max();
+        f *= f_max / top;
+        f = f.map(|v| v.min(f_max));
+        saturated = true;
+    }
+    (f, g.torque_matrix() * f, saturated)
+}
+
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
@@ -67,16 +97,16 @@ fn check_bit_identical(g: &ThrusterGeometry, f_max: f64, rng: &mut Rng, demands:
             2 => Vector3::new(0.0, f64::INFINITY, 0.0),
             _ => demand(rng, reach),
         };
-        let want = g.allocate(&m, f_max);
+        let (want_f, want_torque, want_saturated) = closed_form(g, &m, f_max);
         let got = alloc.allocate(&m, &mut f);
-        assert_eq!(bits(&f), bits(want.thrust_n.as_slice()), "thrusts for {m:?}");
+        assert_eq!(bits(&f), bits(want_f.as_slice()), "thrusts for {m:?}");
         assert_eq!(
             bits(got.achieved_torque_n_m.as_slice()),
-            bits(want.achieved_torque_n_m.as_slice()),
+            bits(want_torque.as_slice()),
             "torque for {m:?}"
         );
-        assert_eq!(got.saturated, want.saturated, "saturated for {m:?}");
-        saturated += usize::from(want.saturated);
+        assert_eq!(got.saturated, want_saturated, "saturated for {m:?}");
+        saturated += usize::from(want_saturated);
     }
     saturated
 }
@@ -161,8 +191,8 @@ fn least_squares_matches_the_closed_form_inside_the_reachable_set() {
     let mut checked = 0;
     while checked < 3000 {
         let m = demand(&mut rng, 1e-4);
-        let cf = g.allocate(&m, f_max);
-        if cf.saturated {
+        let (cf, _, cf_saturated) = closed_form(&g, &m, f_max);
+        if cf_saturated {
             continue;
         }
         checked += 1;
@@ -173,7 +203,7 @@ fn least_squares_matches_the_closed_form_inside_the_reachable_set() {
         // The minimum-total-thrust point is unique here (null vector [1,1,1,1] > 0): both
         // reach it up to round-off of B⁺ M (cond ~ 2, a few ulps of F_max); 1e-12 F_max.
         for i in 0..4 {
-            assert!((f[i] - cf.thrust_n[i]).abs() <= 1e-12 * f_max, "{m:?}: {f:?} vs {:?}", cf.thrust_n);
+            assert!((f[i] - cf[i]).abs() <= 1e-12 * f_max, "{m:?}: {f:?} vs {cf:?}");
         }
     }
 }

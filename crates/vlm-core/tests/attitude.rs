@@ -9,8 +9,8 @@ use std::f64::consts::PI;
 
 use nalgebra::{Matrix3, Matrix3x4, Quaternion, Rotation3, SVector, UnitQuaternion, Vector3, Vector4};
 use vlm_core::attitude::{
-    AttitudePd, DEFAULT_MAX_THRUST_N, EulerZyx, RigidBody, RigidBodyParams, STATE_DIM, ThrusterGeometry,
-    pack_state, quaternion, unpack_state,
+    AllocationMethod, Allocator, AttitudePd, DEFAULT_MAX_THRUST_N, EulerZyx, RigidBody, RigidBodyParams,
+    STATE_DIM, ThrusterGeometry, pack_state, quaternion, unpack_state,
 };
 
 type State = SVector<f64, STATE_DIM>;
@@ -47,6 +47,18 @@ fn quat_distance(a: &Vector4<f64>, b: &Vector4<f64>) -> f64 {
 }
 
 /// Deterministic, well-spread unit directions (Fibonacci sphere).
+/// The paper's closed form as the allocator computes it ([`AllocationMethod::MinimumThrust`]
+/// on `g`'s columns, one limit for all four): thrusts, achieved torque, saturated.
+fn allocate(g: &ThrusterGeometry, m: &Vector3<f64>, max_thrust_n: f64) -> (Vector4<f64>, Vector3<f64>, bool) {
+    let b = g.torque_matrix();
+    let columns: Vec<Vector3<f64>> = (0..4).map(|i| b.column(i).into_owned()).collect();
+    let mut a =
+        Allocator::new(&columns, &[max_thrust_n; 4], AllocationMethod::MinimumThrust).expect("rank 3");
+    let mut f = [0.0; 4];
+    let out = a.allocate(m, &mut f);
+    (Vector4::from(f), out.achieved_torque_n_m, out.saturated)
+}
+
 fn sphere_directions(n: usize) -> Vec<Vector3<f64>> {
     let golden = PI * (3.0 - 5f64.sqrt());
     (0..n)
@@ -423,26 +435,26 @@ fn allocation_achieves_every_direction_with_nonnegative_thrust() {
     let b = g.torque_matrix();
     for dir in sphere_directions(500) {
         let m_ref = dir * 2.0e-5; // below the smallest pure-axis capacity (5e-5 N m)
-        let a = g.allocate(&m_ref, DEFAULT_MAX_THRUST_N);
-        assert!(!a.saturated, "{dir}");
-        assert!(a.thrust_n.min() >= 0.0);
-        assert!(a.thrust_n.max() <= DEFAULT_MAX_THRUST_N);
+        let (f, achieved, saturated) = allocate(&g, &m_ref, DEFAULT_MAX_THRUST_N);
+        assert!(!saturated, "{dir}");
+        assert!(f.min() >= 0.0);
+        assert!(f.max() <= DEFAULT_MAX_THRUST_N);
         // Achieved = requested, recomputed independently: round-off (measured 5.5e-16
         // relative, limit 1e-12).
-        assert!((b * a.thrust_n - m_ref).norm() < 1e-12 * m_ref.norm(), "{dir}");
-        assert!((a.achieved_torque_n_m - m_ref).norm() < 1e-12 * m_ref.norm());
+        assert!((b * f - m_ref).norm() < 1e-12 * m_ref.norm(), "{dir}");
+        assert!((achieved - m_ref).norm() < 1e-12 * m_ref.norm());
         // Minimum fuel in the family F + λ[1,1,1,1]: one thruster is off (measured exactly).
-        assert!(a.thrust_n.min() <= 1e-15 * a.thrust_n.max());
+        assert!(f.min() <= 1e-15 * f.max());
     }
     // Zero request, zero thrust.
-    let a = g.allocate(&Vector3::zeros(), DEFAULT_MAX_THRUST_N);
-    assert_eq!(a.thrust_n, Vector4::zeros());
-    assert!(!a.saturated);
+    let (f, _, saturated) = allocate(&g, &Vector3::zeros(), DEFAULT_MAX_THRUST_N);
+    assert_eq!(f, Vector4::zeros());
+    assert!(!saturated);
     // Pure-axis torques use the documented thrusters (measured exactly; limits 1e-12 of 1 mN).
-    let a = g.allocate(&Vector3::new(0.0, 0.0, 4e-5), DEFAULT_MAX_THRUST_N);
-    assert!((a.thrust_n - Vector4::new(1e-3, 1e-3, 0.0, 0.0)).norm() < 1e-15, "{}", a.thrust_n);
-    let a = g.allocate(&Vector3::new(7e-5, 0.0, 0.0), DEFAULT_MAX_THRUST_N);
-    assert!((a.thrust_n - Vector4::new(5e-4, 5e-4, 0.0, 1e-3)).norm() < 1e-15, "{}", a.thrust_n);
+    let (f, _, _) = allocate(&g, &Vector3::new(0.0, 0.0, 4e-5), DEFAULT_MAX_THRUST_N);
+    assert!((f - Vector4::new(1e-3, 1e-3, 0.0, 0.0)).norm() < 1e-15, "{f}");
+    let (f, _, _) = allocate(&g, &Vector3::new(7e-5, 0.0, 0.0), DEFAULT_MAX_THRUST_N);
+    assert!((f - Vector4::new(5e-4, 5e-4, 0.0, 1e-3)).norm() < 1e-15, "{f}");
 }
 
 #[test]
@@ -450,30 +462,31 @@ fn allocation_saturates_within_bounds_and_keeps_direction() {
     let g = ThrusterGeometry::default();
     for dir in sphere_directions(300) {
         let m_ref = dir * 1.0e-3; // far beyond capacity
-        let a = g.allocate(&m_ref, DEFAULT_MAX_THRUST_N);
-        assert!(a.saturated);
-        assert!(a.thrust_n.min() >= 0.0);
-        assert!(a.thrust_n.max() <= DEFAULT_MAX_THRUST_N);
+        let (f, reported, saturated) = allocate(&g, &m_ref, DEFAULT_MAX_THRUST_N);
+        assert!(saturated);
+        assert!(f.min() >= 0.0);
+        assert!(f.max() <= DEFAULT_MAX_THRUST_N);
         // At the limit, to round-off (measured 1 ulp, 2.2e-19 N; limit 1e-18), as is the
         // achieved torque (measured 0) and its direction (measured 6.1e-16, limit 1e-12).
-        assert!((a.thrust_n.max() - DEFAULT_MAX_THRUST_N).abs() < 1e-18);
-        let achieved = g.torque(&a.thrust_n);
-        assert!((achieved - a.achieved_torque_n_m).norm() < 1e-18);
+        assert!((f.max() - DEFAULT_MAX_THRUST_N).abs() < 1e-18);
+        let achieved = g.torque(&f);
+        assert!((achieved - reported).norm() < 1e-18);
         // Same direction, smaller magnitude.
         assert!(achieved.cross(&dir).norm() < 1e-12 * achieved.norm(), "{dir}");
         assert!(achieved.dot(&dir) > 0.0);
         assert!(achieved.norm() < m_ref.norm());
-        // Largest achievable along this direction: slightly more needs more than F_max.
-        let more = g.allocate(&(achieved * 1.001), f64::INFINITY);
-        assert!(more.thrust_n.max() > DEFAULT_MAX_THRUST_N);
+        // Largest achievable along this direction: slightly more needs more than F_max (a
+        // limit of 1 N, a thousand times it, does not bind).
+        let (more, _, _) = allocate(&g, &(achieved * 1.001), 1.0);
+        assert!(more.max() > DEFAULT_MAX_THRUST_N);
     }
     // A custom limit is respected too.
-    let a = g.allocate(&Vector3::new(1e-4, -2e-4, 5e-5), 2e-4);
-    assert!(a.saturated && a.thrust_n.max() <= 2e-4 && a.thrust_n.min() >= 0.0);
+    let (f, _, saturated) = allocate(&g, &Vector3::new(1e-4, -2e-4, 5e-5), 2e-4);
+    assert!(saturated && f.max() <= 2e-4 && f.min() >= 0.0);
     // Degenerate limits give no thrust.
-    let a = g.allocate(&Vector3::new(1e-5, 0.0, 0.0), 0.0);
-    assert_eq!(a.thrust_n, Vector4::zeros());
-    assert!(a.saturated);
+    let (f, _, saturated) = allocate(&g, &Vector3::new(1e-5, 0.0, 0.0), 0.0);
+    assert_eq!(f, Vector4::zeros());
+    assert!(saturated);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -600,8 +613,8 @@ fn pd_large_slew_converges_through_allocated_thrusters() {
     ));
     let f = |_t: f64, y: &State| {
         let (q, w) = unpack_state(y);
-        let a = g.allocate(&pd.torque(&q, &qt, &w), DEFAULT_MAX_THRUST_N);
-        body.state_derivative(y, &a.achieved_torque_n_m)
+        let (_, achieved, _) = allocate(&g, &pd.torque(&q, &qt, &w), DEFAULT_MAX_THRUST_N);
+        body.state_derivative(y, &achieved)
     };
     let y = integrate(&f, pack_state(&q0, &Vector3::zeros()), 0.01, 20_000, |_, _| {});
     let (q, w) = unpack_state(&y);

@@ -11,15 +11,15 @@
 //! # Formulation
 //!
 //! - **Minimum thrust (closed form, [`AllocationMethod::MinimumThrust`])**, the paper's 4-thruster
-//!   scheme of [`ThrusterGeometry::allocate`](super::ThrusterGeometry::allocate): for `B` of
+//!   scheme (section III): for `B` of
 //!   rank 3 the solutions of `B F = M_ref` are the line `F = B⁺ M_ref + λ n` (`n` the null
 //!   vector); with a strictly positive `n` the smallest `λ` with `F ≥ 0` minimises every thrust
 //!   at once. If then some `F_i > F_max,i` the whole vector is scaled by the **smallest**
 //!   factor `s = min_i F_max,i / F_i` over the thrusters above their limit, so every thruster
 //!   respects its own limit and the torque keeps its **direction** (only its magnitude is cut).
-//!   With equal limits this is the paper's `F_max / max F_i`, computed with the same
-//!   floating-point operations in the same order, so the thrusts are bit-identical to
-//!   `ThrusterGeometry::allocate`. With a rank-3 `n` that is not strictly positive the legacy
+//!   With equal limits this is the paper's `F_max / max F_i`, and the thrusts are
+//!   bit-identical to the scheme computed from its definition (tests/allocation.rs states it
+//!   there, as the test's truth). With a rank-3 `n` that is not strictly positive the legacy
 //!   fallback is kept bit for bit (minimum-norm `B⁺ M_ref` clipped to `F ≥ 0`, then scaled):
 //!   no optimality is claimed there, which is why `Auto` does not choose it.
 //! - **Bounded least squares, then minimum propellant ([`AllocationMethod::LeastSquares`])**,
@@ -445,7 +445,8 @@ impl Allocator {
 }
 
 impl ClosedForm {
-    /// `ThrusterGeometry::allocate` with per-thruster limits; bit-identical for equal limits.
+    /// The paper's scheme with per-thruster limits (module docs); for equal limits
+    /// bit-identical to it as defined (tests/allocation.rs).
     fn allocate(&self, torque_ref_n_m: &Vector3<f64>) -> (Vector4<f64>, Vector3<f64>, bool) {
         let requested_nonzero = torque_ref_n_m.iter().any(|&v| v != 0.0);
         if self.all_zero_limits || torque_ref_n_m.iter().any(|v| !v.is_finite()) {

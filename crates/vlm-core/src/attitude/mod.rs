@@ -43,7 +43,7 @@ pub use rigid_body::{
     OMEGA_OFFSET, PAPER_DIMENSIONS_M, PAPER_MASS_KG, PAPER_PRINCIPAL_INERTIA_KG_M2, Q_OFFSET, RigidBody,
     RigidBodyParams, STATE_DIM, pack_state, uniform_box_inertia, unpack_state,
 };
-pub use thrusters::{Allocation, DEFAULT_MAX_THRUST_N, Mounting, ThrusterGeometry};
+pub use thrusters::{DEFAULT_MAX_THRUST_N, Mounting, ThrusterGeometry};
 
 /// Invalid attitude parameters.
 #[derive(Debug, Clone, PartialEq, Error)]

@@ -105,19 +105,6 @@ impl Default for ThrusterGeometry {
     }
 }
 
-/// Result of [`ThrusterGeometry::allocate`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Allocation {
-    /// Thrust of each thruster, N, within `[0, max_thrust_n]`.
-    pub thrust_n: Vector4<f64>,
-    /// Torque the thrusts produce, `B F`, body axes, N m. Equal to the request unless
-    /// `saturated`; when saturated it is parallel to the request (same direction, smaller).
-    pub achieved_torque_n_m: Vector3<f64>,
-    /// `true` if the request could not be met within the thrust limit (or, for a layout that
-    /// does not positively span R³, within `F ≥ 0`).
-    pub saturated: bool,
-}
-
 impl ThrusterGeometry {
     /// Builds a layout from positions (m) and directions (normalised here).
     ///
@@ -208,61 +195,5 @@ impl ThrusterGeometry {
     /// positive (to 1e-9).
     pub fn positively_spans(&self) -> bool {
         self.null_vector().is_some_and(|n| n.min() > 1e-9)
-    }
-
-    /// Thrusts for a commanded body-axis torque `torque_ref_n_m` (N m) with
-    /// `0 ≤ F_i ≤ max_thrust_n` (N; [`DEFAULT_MAX_THRUST_N`] in the paper).
-    ///
-    /// For a layout that positively spans R³ (the default) the solutions of `B F = M_ref` are
-    /// the line `F = B⁺ M_ref + λ n` (`n` the positive null vector, `[1, 1, 1, 1]` for the
-    /// default). The smallest `λ` with every `F_i ≥ 0` is chosen: it switches at least one
-    /// thruster off and, because `n > 0`, minimises every thrust at once — hence the total
-    /// thrust (minimum fuel) and the largest thrust.
-    ///
-    /// **Saturation**: if then `max F_i > max_thrust_n`, the whole vector is scaled by
-    /// `max_thrust_n / max F_i`. The achieved torque is the request scaled by the same factor:
-    /// the **direction of the torque is preserved** and only its magnitude is cut — to the
-    /// largest magnitude reachable along that direction, since the unscaled solution already
-    /// had the smallest possible largest thrust. `saturated` is then `true` and
-    /// `achieved_torque_n_m` reports the torque actually produced.
-    ///
-    /// For a layout that does not positively span R³ the minimum-norm solution `B⁺ M_ref` is
-    /// clipped to `[0, max_thrust_n]` (the torque direction is then not guaranteed); a zero
-    /// or NaN `max_thrust_n`, or a non-finite request, gives zero thrust.
-    ///
-    /// Fixed-size arithmetic only: no heap allocation.
-    pub fn allocate(&self, torque_ref_n_m: &Vector3<f64>, max_thrust_n: f64) -> Allocation {
-        let b = self.torque_matrix();
-        let requested_nonzero = torque_ref_n_m.iter().any(|&v| v != 0.0);
-        let zero = Allocation {
-            thrust_n: Vector4::zeros(),
-            achieved_torque_n_m: Vector3::zeros(),
-            saturated: requested_nonzero,
-        };
-        if max_thrust_n.is_nan() || max_thrust_n <= 0.0 || torque_ref_n_m.iter().any(|v| !v.is_finite()) {
-            return zero;
-        }
-        let Some(pinv) = self.pseudo_inverse() else {
-            return zero;
-        };
-        let f0 = pinv * torque_ref_n_m;
-        let positive_null = self.null_vector().filter(|n| n.min() > 1e-9);
-        let (mut f, mut saturated) = if let Some(n) = positive_null {
-            let lambda = (0..4).map(|i| -f0[i] / n[i]).fold(f64::NEG_INFINITY, f64::max);
-            // Round-off can leave -1e-20 where an exact zero belongs.
-            ((f0 + lambda * n).map(|v| v.max(0.0)), false)
-        } else {
-            let clipped = f0.map(|v| v.max(0.0));
-            let changed = clipped != f0;
-            (clipped, changed)
-        };
-        let f_max = f.max();
-        if f_max > max_thrust_n {
-            f *= max_thrust_n / f_max;
-            // Guard the bound against the last-bit rounding of the product.
-            f = f.map(|v| v.min(max_thrust_n));
-            saturated = true;
-        }
-        Allocation { thrust_n: f, achieved_torque_n_m: b * f, saturated }
     }
 }
