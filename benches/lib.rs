@@ -17,7 +17,7 @@ pub fn steady_single_channel(thrust_n: f64, settle_s: f64) -> Simulation {
     let mut sc = Scenario::paper();
     sc.duration_s = settle_s + 3600.0;
     sc.commands = vec![Command::Thrust { at_s: 0.0, thrust_n: vec![thrust_n, 0.0, 0.0, 0.0] }];
-    let mut sim = Simulation::new(&sc).expect("valid scenario");
+    let mut sim = Simulation::try_from(&sc).expect("valid scenario");
     while sim.time_s() < settle_s {
         sim.step_period(&mut Discard).expect("settling run");
     }

@@ -9,7 +9,9 @@ use vlm_core::system::simulation::Discard;
 fn paper(c: &mut Criterion) {
     let sc = paper_slice(60.0);
     c.bench_function("paper_scenario/60s", |b| {
-        b.iter(|| Simulation::new(&sc).expect("valid").run(&mut Discard).expect("runs").total_impulse_n_s);
+        b.iter(|| {
+            Simulation::try_from(&sc).expect("valid").run(&mut Discard).expect("runs").total_impulse_n_s
+        });
     });
 }
 

@@ -10,7 +10,7 @@ use vlm_core::system::model::{Held, MAX_THRUSTERS, state_len};
 use vlm_core::system::simulation::Discard;
 
 fn rhs(c: &mut Criterion) {
-    let mut sim = Simulation::new(&paper_slice(600.0)).expect("valid");
+    let mut sim = Simulation::try_from(&paper_slice(600.0)).expect("valid");
     while sim.time_s() < 30.0 {
         sim.step_period(&mut Discard).expect("runs");
     }

@@ -15,7 +15,7 @@ fn stepping(c: &mut Criterion) {
         sc.integrator.stepping = mode;
         group.bench_function(name, |b| {
             b.iter(|| {
-                Simulation::new(&sc).expect("valid").run(&mut Discard).expect("runs").total_impulse_n_s
+                Simulation::try_from(&sc).expect("valid").run(&mut Discard).expect("runs").total_impulse_n_s
             });
         });
     }

@@ -21,7 +21,7 @@ use std::sync::OnceLock;
 use serde_json::{Number, Value};
 use vlm_core::scenario::Scenario;
 use vlm_core::system::simulation::Discard;
-use vlm_core::system::{Simulation, SimulationError};
+use vlm_core::system::{CheckedScenario, Simulation, SimulationError};
 
 /// What a fuzz target calls with each input.
 pub type Target = fn(&[u8]) -> Outcome;
@@ -36,7 +36,8 @@ pub const TARGETS: [(&str, Target); 2] =
 pub enum Outcome {
     /// Not UTF-8 (the raw target only).
     NotUtf8,
-    /// Rejected by [`Scenario::from_json`] (syntax, type, unknown field, shape or range).
+    /// Rejected by [`Scenario::from_json`] (syntax, type, unknown field, shape or range) or by
+    /// the run's check ([`CheckedScenario::new`]: an allocation that does not suit the layout).
     Rejected,
     /// Valid; the run stopped with a numerical failure ([`SimulationError::Integration`]).
     RunFailed,
@@ -97,17 +98,27 @@ pub fn check_document(text: &str) -> Outcome {
         Ok(&scenario),
         "to_json -> from_json changed the scenario"
     );
-    for w in scenario.warnings() {
+    // The run's check (the allocator of the layout) may still refuse valid data, with a
+    // message; what it accepts must set up.
+    let checked = match CheckedScenario::new(scenario) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.to_string();
+            return Outcome::Rejected;
+        }
+    };
+    for w in checked.warnings() {
         let _ = w.to_string();
     }
-    let mut bounded = scenario;
+    let mut bounded = checked.into_scenario();
     bound_run(&mut bounded);
-    if let Err(e) = bounded.validate() {
-        panic!("bound_run made the scenario invalid: {e}");
-    }
+    let bounded = match CheckedScenario::new(bounded) {
+        Ok(c) => c,
+        Err(e) => panic!("bound_run made the scenario invalid: {e}"),
+    };
     let mut sim = match Simulation::new(&bounded) {
         Ok(sim) => sim,
-        Err(e) => panic!("a valid scenario does not set up: {e}"),
+        Err(e) => panic!("a checked scenario does not set up: {e}"),
     };
     // `run` period by period, to stop a long one (see `bound_run`); once finished, `run`
     // itself records the last sample and returns the summary.
@@ -138,7 +149,7 @@ pub fn check_document(text: &str) -> Outcome {
             for (name, v) in totals {
                 assert!(v.is_finite(), "the run completed with {name} = {v}");
             }
-            let d = bounded.duration_s;
+            let d = bounded.scenario().duration_s;
             assert!(
                 (s.simulated_time_s - d).abs() <= 1e-12 * d,
                 "the run stopped at {} s of {d} s",

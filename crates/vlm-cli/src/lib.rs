@@ -25,8 +25,9 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 use vlm_core::scenario::{Scenario, builtin};
 
-use crate::error::{CliError, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use crate::error::{CliError, EXIT_FAILED, EXIT_OK, EXIT_USAGE, InputError};
 use crate::run::RunOptions;
+use vlm_core::system::CheckedScenario;
 
 const AFTER_HELP: &str = "\
 Exit codes: 0 success; 1 the simulation failed (numerical failure) or the log could not be
@@ -167,17 +168,22 @@ struct RunArgs {
 fn check(files: &[PathBuf]) -> Result<(), CliError> {
     let mut first_error = None;
     for f in files {
-        match input::load(Some(f)) {
-            Ok(l) => {
+        let checked = input::load(Some(f)).and_then(|l| {
+            let checked = CheckedScenario::new(l.scenario).map_err(|e| InputError::scenario(&l.source, e))?;
+            Ok((l.source, checked))
+        });
+        match checked {
+            Ok((source, checked)) => {
+                let scenario = checked.scenario();
                 run::print_stdout(&format!(
                     "{}: ok (scenario '{}', {} s, {} commands)\n",
-                    l.source,
-                    l.scenario.name,
-                    l.scenario.duration_s,
-                    l.scenario.commands.len()
+                    source,
+                    scenario.name,
+                    scenario.duration_s,
+                    scenario.commands.len()
                 ));
-                for w in l.scenario.warnings() {
-                    run::print_stderr(&format!("warning: {}: {w}", l.source));
+                for w in checked.warnings() {
+                    run::print_stderr(&format!("warning: {source}: {w}"));
                 }
             }
             Err(e) => {

@@ -21,7 +21,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use mcap::McapError;
 use vlm_core::scenario::{Decimation, RecorderParams, Scenario};
-use vlm_core::system::{Observer, RunSummary, Sample, Simulation, SimulationError};
+use vlm_core::system::{CheckedScenario, Observer, RunSummary, Sample, Simulation, SimulationError};
 
 use crate::error::{CliError, InputError};
 use crate::input::{self, OutputPlan};
@@ -291,7 +291,7 @@ struct Prepared {
     state_every: u64,
     state_rate_hz: f64,
     /// Shown before the run and logged on `/log`: the log rate's rounding to whole PWM
-    /// periods, and the scenario's own warnings ([`Scenario::warnings`]).
+    /// periods, and the scenario's own warnings ([`CheckedScenario::warnings`]).
     warnings: Vec<String>,
 }
 
@@ -321,8 +321,9 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
     if opts.fast {
         scenario.integrator.stepping = vlm_core::scenario::Stepping::Fast;
     }
-    scenario.validate().map_err(|error| InputError::scenario(&source, error))?;
-    let sim = Simulation::new(&scenario).map_err(|e| match e {
+    // The one check on the way to the run (Simulation::new takes the checked scenario).
+    let checked = CheckedScenario::new(scenario).map_err(|error| InputError::scenario(&source, error))?;
+    let sim = Simulation::new(&checked).map_err(|e| match e {
         SimulationError::Scenario(error) => CliError::from(InputError::scenario(&source, error)),
         other => CliError::Simulation { message: other.to_string() },
     })?;
@@ -333,8 +334,8 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
         )
     });
     let warnings =
-        rounding_note.into_iter().chain(scenario.warnings().iter().map(ToString::to_string)).collect();
-    Ok(Prepared { scenario, source, sim, state_every, state_rate_hz, warnings })
+        rounding_note.into_iter().chain(checked.warnings().iter().map(ToString::to_string)).collect();
+    Ok(Prepared { scenario: checked.into_scenario(), source, sim, state_every, state_rate_hz, warnings })
 }
 
 /// Starts the log: `vlm.run` metadata, the scenario attachment, the first `/log` events.

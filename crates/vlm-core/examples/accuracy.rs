@@ -23,7 +23,7 @@ fn main() {
         let mut sc = Scenario::paper();
         sc.duration_s = duration;
         sc.integrator.rtol = rtol;
-        let mut sim = Simulation::new(&sc).expect("valid");
+        let mut sim = Simulation::try_from(&sc).expect("valid");
         let start = Instant::now();
         let s = sim.run(&mut Discard).expect("run");
         let wall = start.elapsed().as_secs_f64();

@@ -16,7 +16,7 @@ fn main() {
     if let Some(r) = std::env::args().nth(3) {
         sc.integrator.rtol = r.parse().expect("rtol");
     }
-    let mut sim = Simulation::new(&sc).expect("valid");
+    let mut sim = Simulation::try_from(&sc).expect("valid");
     let mut obs = Discard;
     let mut last = sim.stats();
     let mut t_wall = Instant::now();

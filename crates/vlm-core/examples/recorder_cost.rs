@@ -23,7 +23,7 @@ fn main() {
         sc.recorder.pwm_edges = edges;
         let mut obs = Count(0, 0.0);
         let start = Instant::now();
-        Simulation::new(&sc).expect("valid").run(&mut obs).expect("runs");
+        Simulation::try_from(&sc).expect("valid").run(&mut obs).expect("runs");
         println!(
             "rate {rate:>6} Hz, edges {edges:<5}: {:>7} samples, {:.3} s wall",
             obs.0,

@@ -43,7 +43,7 @@ fn main() {
     if let Some(path) = args.get(3) {
         sc = Scenario::from_json(&std::fs::read_to_string(path).expect("read")).expect("scenario");
     }
-    let mut sim = Simulation::new(&sc).expect("valid");
+    let mut sim = Simulation::try_from(&sc).expect("valid");
     match sim.run(&mut Print { every, n: 0 }) {
         Ok(s) => {
             let mut s = s;

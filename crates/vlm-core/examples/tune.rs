@@ -29,7 +29,7 @@ fn main() {
             integral_limit_v: lim,
             ..ThrustPiParams::PAPER
         };
-        let mut sim = Simulation::new(&sc).expect("valid");
+        let mut sim = Simulation::try_from(&sc).expect("valid");
         let s = sim.run(&mut Discard).expect("runs");
         print!("kp {kp:>8} ki {ki:>9} ff {ff} lim {lim:?}:");
         for v in s.valve_steps.iter().filter(|v| v.channel == 0) {

@@ -23,7 +23,7 @@ fn run(coupling: Coupling, rtol: f64) -> (RunSummary, Vec<Sample>) {
     s.integrator.coupling = coupling;
     s.integrator.rtol = rtol;
     let mut keep = Keep::default();
-    let summary = Simulation::new(&s).unwrap().run(&mut keep).unwrap();
+    let summary = Simulation::try_from(&s).unwrap().run(&mut keep).unwrap();
     (summary, keep.0)
 }
 

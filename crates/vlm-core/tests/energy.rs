@@ -26,7 +26,7 @@ impl Observer for Keep {
 
 fn run(sc: &Scenario) -> (RunSummary, Vec<Sample>) {
     let mut k = Keep::default();
-    let s = Simulation::new(sc).unwrap().run(&mut k).unwrap();
+    let s = Simulation::try_from(sc).unwrap().run(&mut k).unwrap();
     (s, k.0)
 }
 
@@ -145,7 +145,7 @@ fn a_supply_limited_heater_saturates_at_v_squared_over_r() {
     );
     assert!(last.thruster.chip_temperature_k < 390.0, "{}", last.thruster.chip_temperature_k);
     sc.duration_s = 60.0;
-    let err = Simulation::new(&sc).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap_err();
+    let err = Simulation::try_from(&sc).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap_err();
     let text = err.to_string();
     assert!(
         text.contains("channel[0].chamber.chip_temperature_k") && text.contains("below its feed temperature"),

@@ -63,7 +63,7 @@ fn run(scenario: &Scenario, stepping: Stepping) -> (RunSummary, Track) {
     let mut s = scenario.clone();
     s.integrator.stepping = stepping;
     let mut track = Track::default();
-    let summary = Simulation::new(&s).unwrap().run(&mut track).unwrap();
+    let summary = Simulation::try_from(&s).unwrap().run(&mut track).unwrap();
     (summary, track)
 }
 
@@ -246,14 +246,14 @@ fn fast_stepping_falls_back_to_exact_where_it_cannot_apply() {
     s.integrator.stepping = Stepping::Fast;
     s.recorder.pwm_edges = true;
     assert!(s.warnings().iter().any(|w| w.field == "integrator.stepping"));
-    let sum = Simulation::new(&s).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap();
+    let sum = Simulation::try_from(&s).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap();
     assert!(sum.fast.is_none(), "PWM-edge recording integrates every period");
     let mut s = shipped("single_thruster_step");
     s.integrator.stepping = Stepping::Fast;
     s.integrator.coupling = vlm_core::scenario::Coupling::Coupled;
     s.duration_s = 0.5;
     assert!(s.warnings().iter().any(|w| w.field == "integrator.stepping"));
-    let sum = Simulation::new(&s).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap();
+    let sum = Simulation::try_from(&s).unwrap().run(&mut vlm_core::system::simulation::Discard).unwrap();
     assert!(sum.fast.is_none());
 }
 

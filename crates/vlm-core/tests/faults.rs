@@ -25,7 +25,7 @@ impl Observer for Keep {
 }
 
 fn run(sc: &Scenario) -> Keep {
-    let mut sim = Simulation::new(sc).expect("valid");
+    let mut sim = Simulation::try_from(sc).expect("valid");
     let mut keep = Keep::default();
     sim.run(&mut keep).expect("runs");
     keep
@@ -202,7 +202,7 @@ fn a_seat_leak_feeds_the_closed_valve_s_chamber_by_the_slot_law() {
     }
     assert!(checked > 100);
     // The mass balance still closes (every fault keeps the bookkeeping exact).
-    let mut sim = Simulation::new(&sc).unwrap();
+    let mut sim = Simulation::try_from(&sc).unwrap();
     let summary = sim.run(&mut vlm_core::system::simulation::Discard).unwrap();
     assert!(summary.mass_balance_relative_error < 1e-12, "{}", summary.mass_balance_relative_error);
     assert!(summary.propellant_used_kg > 0.0);

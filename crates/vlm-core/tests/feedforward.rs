@@ -15,7 +15,7 @@ fn feedforward_with_no_thrust_at_the_tank_pressure_is_off_and_the_run_goes_on() 
     s.duration_s = 0.02;
     s.tank.initial_pressure_pa = 6.7108864e13;
     s.thruster.exhaust_temperature = ExhaustTemperature::Saturation;
-    let mut sim = Simulation::new(&s).expect("a valid scenario");
+    let mut sim = Simulation::try_from(&s).expect("a valid scenario");
     assert_eq!(sim.model().channel(0).feedforward_duty(5e-4, s.tank.initial_pressure_pa), 0.0);
     let run = sim.run(&mut Discard);
     assert!(matches!(run, Ok(_) | Err(SimulationError::Integration { .. })), "{run:?}");

@@ -111,7 +111,7 @@ impl Observer for Discard {
 /// The run summary as canonical JSON (shortest round-trip floats, so equal text means equal
 /// bits), without the two wall-clock fields.
 fn summary_json(scenario: &Scenario) -> String {
-    let mut sim = Simulation::new(scenario).expect("valid scenario");
+    let mut sim = Simulation::try_from(scenario).expect("valid scenario");
     let summary = sim.run(&mut Discard).expect("runs");
     let mut v = serde_json::to_value(&summary).expect("json");
     let map = v.as_object_mut().expect("object");
@@ -456,7 +456,7 @@ fn a_scenario_runs_with_the_if97_curve() {
             sc.thruster.nozzle_flow_model = VapourModel::Antoine;
             sc.thruster.pressure_model = VapourModel::Antoine;
         }
-        let mut sim = Simulation::new(&sc).expect("valid scenario");
+        let mut sim = Simulation::try_from(&sc).expect("valid scenario");
         sim.run(&mut Discard).expect("runs")
     };
     for exact in [false, true] {

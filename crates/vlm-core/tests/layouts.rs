@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use vlm_core::scenario::{Command, Scenario};
 use vlm_core::system::simulation::{Discard, Observer};
-use vlm_core::system::{Mounting, Sample, Simulation};
+use vlm_core::system::{CheckedScenario, Mounting, Sample, Simulation};
 
 fn shipped(name: &str) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(format!("{name}.json"));
@@ -26,7 +26,7 @@ impl Observer for Keep {
 /// must give the same bits.
 #[test]
 fn the_paper_scenario_is_bit_identical_to_the_four_thruster_code() {
-    let s = Simulation::new(&Scenario::paper()).unwrap().run(&mut Discard).unwrap();
+    let s = Simulation::try_from(&Scenario::paper()).unwrap().run(&mut Discard).unwrap();
     assert_eq!(s.total_impulse_n_s, 0.45501291274479894);
     assert_eq!(s.propellant_expelled_kg, 0.0004522217240271847);
     assert_eq!(s.propellant_used_kg, 0.000452221728663358);
@@ -52,7 +52,7 @@ fn per_thruster_overrides_merge_onto_the_shared_parameters() {
         .insert("heater".into(), serde_json::json!({"gain_k_w_s": base.thruster.heater.gain_k_w_s}));
     let run = |sc: &Scenario| {
         let mut k = Keep::default();
-        Simulation::new(sc).unwrap().run(&mut k).unwrap();
+        Simulation::try_from(sc).unwrap().run(&mut k).unwrap();
         k.0
     };
     let (a, b) = (run(&base), run(&same));
@@ -87,7 +87,7 @@ fn per_thruster_overrides_merge_onto_the_shared_parameters() {
 fn one_thruster_through_the_centre_of_mass_gives_thrust_and_no_torque() {
     let sc = shipped("one_thruster");
     let mut k = Keep::default();
-    let s = Simulation::new(&sc).unwrap().run(&mut k).unwrap();
+    let s = Simulation::try_from(&sc).unwrap().run(&mut k).unwrap();
     assert!(s.mass_balance_relative_error < 1e-12);
     // At 5 s the 0.5 mN step has settled (rise time ~0.1 s: docs/validation.md) to the
     // PI loop's accuracy (1 %), and it pushes through the centre of mass: no torque at all.
@@ -104,7 +104,7 @@ fn one_thruster_through_the_centre_of_mass_gives_thrust_and_no_torque() {
 fn a_yaw_couple_of_two_thrusters_slews_about_z_and_reports_nothing_unmet() {
     let sc = shipped("two_thruster_yaw_couple");
     let mut k = Keep::default();
-    let s = Simulation::new(&sc).unwrap().run(&mut k).unwrap();
+    let s = Simulation::try_from(&sc).unwrap().run(&mut k).unwrap();
     for r in &s.attitude_responses {
         // The PD loop's settling (2 % band) within the 60 s hold.
         assert!(r.settling_time_s.is_some_and(|t| t < 60.0), "{r:?}");
@@ -120,7 +120,7 @@ fn a_yaw_couple_of_two_thrusters_slews_about_z_and_reports_nothing_unmet() {
 fn six_and_eight_thruster_layouts_fly_the_three_axis_manoeuvre() {
     for name in ["six_thrusters", "eight_thrusters_dispersion_fault"] {
         let sc = shipped(name);
-        let s = Simulation::new(&sc).unwrap().run(&mut Discard).unwrap();
+        let s = Simulation::try_from(&sc).unwrap().run(&mut Discard).unwrap();
         assert!(s.mass_balance_relative_error < 1e-12, "{name}");
         for r in &s.attitude_responses {
             // Every slew settles within its 80 s (the paper's settling is ~40 s).
@@ -142,7 +142,7 @@ fn an_unseen_failed_thruster_costs_the_torque_the_allocation_gave_it() {
         }
     }
     let mut k = Keep::default();
-    let s = Simulation::new(&sc).unwrap().run(&mut k).unwrap();
+    let s = Simulation::try_from(&sc).unwrap().run(&mut k).unwrap();
     let b2 = Mounting::new(sc.thrusters[2].position(), sc.thrusters[2].direction_vector()).torque_arm_m;
     // Means over the second slew (80-160 s), long after the chamber of thruster 2 emptied.
     let window: Vec<&Sample> = k.0.iter().filter(|x| x.time_s >= 85.0 && x.time_s < 160.0).collect();
@@ -189,7 +189,7 @@ fn the_eight_thruster_fault_scenario_does_not_depend_on_the_tolerance() {
         .map(|&rtol| {
             let mut sc = shipped("eight_thrusters_dispersion_fault");
             sc.integrator.rtol = rtol;
-            Simulation::new(&sc).unwrap().run(&mut Discard).unwrap().total_impulse_n_s
+            Simulation::try_from(&sc).unwrap().run(&mut Discard).unwrap().total_impulse_n_s
         })
         .collect();
     let (lo, hi) = runs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
@@ -198,12 +198,14 @@ fn the_eight_thruster_fault_scenario_does_not_depend_on_the_tolerance() {
 }
 
 /// A thrust limit whose torques the allocator cannot compute with is a scenario error that
-/// names the field (it hung the validation before; model.md §9b, "Range").
+/// names the field (it hung the validation before; model.md §9b, "Range"); the run's check
+/// finds it (the data are valid), before any run.
 #[test]
 fn a_thrust_limit_out_of_the_allocators_range_names_the_field() {
     for limit in ["7.2792912428163e-311", "1e300"] {
         let text = format!(r#"{{"attitude_control": {{"max_thrust_n": {limit}}}}}"#);
-        let e = Scenario::from_json(&text).unwrap_err().to_string();
+        let scenario = Scenario::from_json(&text).expect("valid data");
+        let e = CheckedScenario::new(scenario).unwrap_err().to_string();
         assert!(e.contains("attitude_control.max_thrust_n") && e.contains("N m"), "{limit}: {e}");
     }
 }

@@ -28,7 +28,7 @@ fn pwm_periods_allocate_nothing() {
 fn periods_allocate_nothing(stepping: Stepping) {
     let mut scenario = Scenario::paper();
     scenario.integrator.stepping = stepping;
-    let mut sim = Simulation::new(&scenario).expect("valid");
+    let mut sim = Simulation::try_from(&scenario).expect("valid");
     // Into the thrust phase (0.5 mN, chamber dry), past the first command.
     while sim.time_s() < 5.0 {
         sim.step_period(&mut Discard).expect("runs");

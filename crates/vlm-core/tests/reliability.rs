@@ -5,7 +5,7 @@ use nalgebra::{Vector3, Vector4};
 use vlm_core::attitude::RigidBody;
 use vlm_core::scenario::Scenario;
 use vlm_core::system::simulation::{Discard, Observer};
-use vlm_core::system::{Model, Sample, Simulation};
+use vlm_core::system::{CheckedScenario, Model, Sample, Simulation};
 
 /// Keeps every recorded sample.
 #[derive(Default)]
@@ -30,7 +30,7 @@ fn coast(pwm_hz: f64, rate_rad_s: [f64; 3], duration_s: f64) -> Scenario {
 }
 
 fn final_attitude(s: &Scenario) -> (Vector4<f64>, Vector3<f64>) {
-    let mut sim = Simulation::new(s).expect("valid");
+    let mut sim = Simulation::try_from(s).expect("valid");
     sim.run(&mut Discard).expect("runs");
     (sim.model().quaternion(sim.state()), sim.model().rate(sim.state()))
 }
@@ -45,7 +45,7 @@ fn a_fast_spin_under_long_pwm_periods_keeps_norm_energy_and_momentum() {
             let mut s = coast(pwm_hz, w0, 60.0);
             s.integrator.rtol = rtol;
             let body = RigidBody::new(s.spacecraft.clone()).unwrap();
-            let sim0 = Simulation::new(&s).unwrap();
+            let sim0 = Simulation::try_from(&s).unwrap();
             let q0 = sim0.model().quaternion(sim0.state());
             let (q, w) = final_attitude(&s);
             let w0v = Vector3::from(w0);
@@ -88,7 +88,7 @@ fn a_torque_free_coast_does_not_depend_on_the_pwm_period() {
 fn a_fast_spin_is_logged_with_a_finite_attitude() {
     let mut keep = Keep::default();
     let s = coast(0.2, [0.5, 0.3, 2.0], 60.0);
-    Simulation::new(&s).unwrap().run(&mut keep).unwrap();
+    Simulation::try_from(&s).unwrap().run(&mut keep).unwrap();
     assert!(keep.0.len() >= 12);
     for x in &keep.0 {
         let n: f64 = x.attitude.quaternion.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -115,7 +115,7 @@ fn thrust_all(thrust_n: f64) -> Vec<vlm_core::scenario::Command> {
 /// summary and the empty time.
 fn runs_dry(s: &Scenario) -> (vlm_core::system::RunSummary, f64) {
     let mut ev = Events::default();
-    let mut sim = Simulation::new(s).expect("valid");
+    let mut sim = Simulation::try_from(s).expect("valid");
     let summary = sim.run(&mut ev).expect("runs");
     let y = sim.state();
     assert!(y.iter().all(|v| v.is_finite()));
@@ -155,7 +155,7 @@ fn a_small_load_runs_dry_at_a_located_time_and_nothing_goes_negative() {
     let mut s200 = s.clone();
     s200.recorder.rate_hz = s.valve.pwm_frequency_hz;
     let mut keep = Keep::default();
-    let mut sim = Simulation::new(&s200).unwrap();
+    let mut sim = Simulation::try_from(&s200).unwrap();
     sim.run(&mut keep).unwrap();
     let period_s = 1.0 / s.valve.pwm_frequency_hz;
     let before = keep.0.iter().rev().find(|x| x.time_s <= t_dry).unwrap();
@@ -189,7 +189,7 @@ fn the_paper_scenario_never_comes_near_running_dry() {
     // repeated (the summary reports no empty time).
     let mut s = Scenario::paper();
     s.duration_s = 1.0;
-    let summary = Simulation::new(&s).unwrap().run(&mut Discard).unwrap();
+    let summary = Simulation::try_from(&s).unwrap().run(&mut Discard).unwrap();
     assert!(summary.tank_empty_at_s.is_nan());
 }
 
@@ -214,8 +214,9 @@ fn a_slow_pwm_frequency_is_reported_against_the_field_the_user_set() {
 #[test]
 fn values_outside_the_models_range_are_warned_about_by_field() {
     let paper = Scenario::paper();
-    assert!(paper.warnings().is_empty(), "{:?}", paper.warnings());
-    let fields = |s: &Scenario| s.warnings().into_iter().map(|w| w.field).collect::<Vec<_>>();
+    let warnings = |s: &Scenario| CheckedScenario::new(s.clone()).expect("valid").warnings();
+    assert!(warnings(&paper).is_empty(), "{:?}", warnings(&paper));
+    let fields = |s: &Scenario| warnings(s).into_iter().map(|w| w.field).collect::<Vec<_>>();
     // The spring preload holds the paper's 5 bar (the valve is normally closed) but not
     // 10 bar: p A_seat against the preload of Table III's spring, which holds 7.64 bar.
     let mut s = paper.clone();

@@ -8,7 +8,7 @@ use vlm_core::attitude::AttitudePd;
 use vlm_core::control::ThrustPiParams;
 use vlm_core::integrators::{OdeSystem, Stats, Tolerances, dopri5::Dopri5, rk4};
 use vlm_core::scenario::{Command, Method, Scenario};
-use vlm_core::system::{Observer, RunSummary, Sample, Simulation, SimulationError};
+use vlm_core::system::{CheckedScenario, Observer, RunSummary, Sample, Simulation, SimulationError};
 use vlm_core::tank::{Tank, TankParams};
 
 /// Keeps what the tests below need from every recorded sample.
@@ -24,7 +24,7 @@ impl Observer for Keep {
 }
 
 fn run(scenario: &Scenario) -> (RunSummary, Vec<Sample>) {
-    let mut sim = Simulation::new(scenario).expect("valid scenario");
+    let mut sim = Simulation::try_from(scenario).expect("valid scenario");
     let mut keep = Keep::default();
     let summary = sim.run(&mut keep).expect("runs");
     (summary, keep.samples)
@@ -408,7 +408,7 @@ fn the_current_reference_is_the_seated_rl_solution() {
     use vlm_core::system::model::{ChannelHeld, ChannelVector, CurrentReference, channel};
     use vlm_core::valve::PlungerMode;
     let sc = Scenario::paper();
-    let sim = Simulation::new(&sc).expect("valid");
+    let sim = Simulation::try_from(&sc).expect("valid");
     let model = sim.model().channel(0);
     let p = model.valve.params();
     let (l0, _) = model.valve.inductance_h(0.0);
@@ -459,17 +459,19 @@ fn the_current_reference_is_the_seated_rl_solution() {
     assert_eq!(z0[channel::CURRENT], 0.0);
 }
 
-/// `Scenario::warnings` flags an RK4 step beyond the stability limit of the chamber's
+/// `CheckedScenario::warnings` flags an RK4 step beyond the stability limit of the chamber's
 /// liquid-vapour mode, and the limit is the real one: with a chamber holding liquid
 /// (1 mN), RK4 just below it agrees with DOPRI5 and at 1.5 times it does not.
 #[test]
 fn rk4_step_warning_marks_the_real_stability_limit() {
+    let warnings = |s: &Scenario| CheckedScenario::new(s.clone()).expect("valid").warnings();
     let mut sc = Scenario::paper();
-    assert!(sc.warnings().is_empty(), "DOPRI5 is never flagged");
+    assert!(warnings(&sc).is_empty(), "DOPRI5 is never flagged");
     sc.integrator.method = Method::Rk4;
-    assert!(sc.warnings().is_empty(), "the default RK4 step, 20 us, is stable");
+    assert!(warnings(&sc).is_empty(), "the default RK4 step, 20 us, is stable");
     sc.integrator.rk4_step_s = 5e-3;
-    let w = sc.warnings();
+    assert!(sc.warnings().is_empty(), "the data alone do not show it: the models do");
+    let w = warnings(&sc);
     assert_eq!(w.len(), 1);
     assert_eq!(w[0].field, "integrator.rk4_step_s");
     assert_eq!(w[0].value, 5e-3);
@@ -509,7 +511,7 @@ fn an_absurdly_stiff_model_fails_clearly_instead_of_crawling() {
     let mut sc = Scenario::paper();
     sc.duration_s = 0.2;
     sc.valve.damping_n_s_m = 1e-9;
-    let err = Simulation::new(&sc).expect("valid").run(&mut Keep::default()).expect_err("fails");
+    let err = Simulation::try_from(&sc).expect("valid").run(&mut Keep::default()).expect_err("fails");
     match &err {
         SimulationError::Integration { time_s, component, reason, .. } => {
             // In the first 5 ms PWM period (measured 1.7e-4 s; limit two periods).

@@ -120,7 +120,7 @@ impl PyChannelModel {
     #[pyo3(signature = (scenario, thruster = 0))]
     fn new(scenario: &Bound<'_, PyScenario>, thruster: usize) -> PyResult<Self> {
         let scenario = scenario.get();
-        let sim = Simulation::new(&scenario.inner).map_err(RunError::from)?;
+        let sim = Simulation::try_from(&scenario.inner).map_err(RunError::from)?;
         check_thruster(thruster, sim.model().channels().len())?;
         Ok(Self {
             channel: sim.model().channel(thruster).clone(),

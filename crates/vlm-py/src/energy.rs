@@ -71,7 +71,7 @@ pub fn nozzle<'py>(
     thruster: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p1 = finite("chamber_pressure_pa", chamber_pressure_pa)?;
-    let sim = Simulation::new(&scenario.get().inner).map_err(RunError::from)?;
+    let sim = Simulation::try_from(&scenario.get().inner).map_err(RunError::from)?;
     crate::channel::check_thruster(thruster, sim.model().channels().len())?;
     let th = &sim.model().channel(thruster).thruster;
     let out = th.nozzle().evaluate(th.vapour(), p1);

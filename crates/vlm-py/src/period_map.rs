@@ -38,7 +38,7 @@ impl PyPeriodMap {
         atol_scale: Option<f64>,
     ) -> PyResult<Self> {
         let sc = &scenario.get().inner;
-        let n = Simulation::new(sc).map_err(RunError::from)?.model().channels().len();
+        let n = Simulation::try_from(sc).map_err(RunError::from)?.model().channels().len();
         check_thruster(thruster, n)?;
         if let Some(r) = rtol
             && !(r.is_finite() && (1e-14..=1e-1).contains(&r))
@@ -154,7 +154,7 @@ pub fn attitude_matrices<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyScenario>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sim = Simulation::new(&scenario.get().inner).map_err(RunError::from)?;
+    let sim = Simulation::try_from(&scenario.get().inner).map_err(RunError::from)?;
     let model = sim.model();
     let j = model.body.inertia_kg_m2();
     let inertia: Vec<Vec<f64>> = (0..3).map(|r| (0..3).map(|c| j[(r, c)]).collect()).collect();

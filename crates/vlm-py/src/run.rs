@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use serde_json::Value;
 use vlm_core::scenario::{RecorderParams, Scenario};
-use vlm_core::system::{Observer, RunSummary, Sample, Simulation};
+use vlm_core::system::{CheckedScenario, Observer, RunSummary, Sample, Simulation};
 
 use crate::errors::RunError;
 use crate::flatten::{Flattener, Layout};
@@ -58,9 +58,9 @@ struct Recorded {
     events: Vec<(f64, String)>,
 }
 
-fn record(scenario: &Scenario, cancel: &AtomicBool) -> Result<Recorded, RunError> {
+fn record(checked: &CheckedScenario, cancel: &AtomicBool) -> Result<Recorded, RunError> {
     // The column names of a sample with this scenario's channels.
-    let template = Sample { channel_count: scenario.thrusters.len(), ..Sample::default() };
+    let template = Sample { channel_count: checked.scenario().thrusters.len(), ..Sample::default() };
     let layout = Layout::of(&template).map_err(|e| RunError::simulation(format!("recorder: {e}")))?;
     let mut recorder = Recorder {
         cancel,
@@ -71,7 +71,7 @@ fn record(scenario: &Scenario, cancel: &AtomicBool) -> Result<Recorded, RunError
         events: Vec::new(),
         error: None,
     };
-    let mut sim = Simulation::new(scenario)?;
+    let mut sim = Simulation::new(checked)?;
     let result = sim.run(&mut recorder);
     if let Some(e) = recorder.error {
         return Err(RunError::simulation(format!("recorder: {e}")));
@@ -280,13 +280,13 @@ impl LogRate {
 pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<PyRun> {
     let mut sc = scenario.get().inner.clone();
     log_rate_hz.apply(&mut sc)?;
+    let checked = CheckedScenario::new(sc.clone()).map_err(RunError::from)?;
     let user_warning = py.get_type::<PyUserWarning>();
-    for w in sc.warnings() {
+    for w in checked.warnings() {
         let message = CString::new(w.to_string()).unwrap_or_default();
         PyErr::warn(py, &user_warning, &message, 1)?;
     }
-    let run_scenario = sc.clone();
-    let recorded = interrupt::run(py, move |cancel| record(&run_scenario, cancel))??;
+    let recorded = interrupt::run(py, move |cancel| record(&checked, cancel))??;
     if let Some(w) =
         recorded.summary.fast.as_ref().and_then(|f| f.contract_warning(recorded.summary.total_impulse_n_s))
     {

@@ -26,6 +26,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyMapping, PyString, PyTuple};
 use serde_json::Value;
 use vlm_core::scenario::{Scenario, builtin};
+use vlm_core::system::CheckedScenario;
 use vlm_core::thruster::ThrusterParams;
 
 use crate::errors::RunError;
@@ -169,15 +170,20 @@ fn make_linearization_explicit(doc: &mut Value) -> Result<(), RunError> {
     json::set(doc, "thruster.linearization", &steps, explicit)
 }
 
-/// Parses and validates a scenario's JSON value ([`Scenario::from_value`]).
+/// Parses and validates a scenario's JSON value ([`Scenario::from_value`]), and checks it
+/// for a run ([`CheckedScenario::new`]: the allocation suits the layout), so that a Python
+/// `Scenario` is one that runs.
 pub fn parse_value(doc: &Value) -> Result<Scenario, RunError> {
-    Scenario::from_value(doc).map_err(RunError::from)
+    let scenario = Scenario::from_value(doc).map_err(RunError::from)?;
+    Ok(CheckedScenario::new(scenario).map_err(RunError::from)?.into_scenario())
 }
 
 /// Parses and validates a scenario document ([`Scenario::from_json`]: field paths, line and
-/// column, arrays refused where objects belong).
+/// column, arrays refused where objects belong), and checks it for a run as
+/// [`parse_value`] does.
 pub fn parse_text(text: &str) -> Result<Scenario, RunError> {
-    Scenario::from_json(text).map_err(RunError::from)
+    let scenario = Scenario::from_json(text).map_err(RunError::from)?;
+    Ok(CheckedScenario::new(scenario).map_err(RunError::from)?.into_scenario())
 }
 
 /// The scenario as a JSON value.
@@ -323,8 +329,9 @@ impl PyScenario {
     /// field, the value and the value that would not), e.g. an RK4 step beyond the method's
     /// stability limit. `simulate` issues each as a `UserWarning`; `sweep` returns them in its
     /// `warning` array.
-    fn warnings(&self) -> Vec<String> {
-        self.inner.warnings().iter().map(ToString::to_string).collect()
+    fn warnings(&self) -> PyResult<Vec<String>> {
+        let checked = CheckedScenario::new(self.inner.clone()).map_err(RunError::from)?;
+        Ok(checked.warnings().iter().map(ToString::to_string).collect())
     }
 
     /// The scenario's name.

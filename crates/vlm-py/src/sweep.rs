@@ -19,7 +19,7 @@ use serde_json::Value;
 use vlm_core::scenario::RecorderParams;
 use vlm_core::system::model::TANK_LIQUID;
 use vlm_core::system::simulation::EnergySummary;
-use vlm_core::system::{RunSummary, Simulation};
+use vlm_core::system::{CheckedScenario, RunSummary, Simulation};
 use vlm_core::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 
 use crate::errors::RunError;
@@ -131,10 +131,12 @@ fn run_one(
         return Err(interrupted());
     }
     let mut sc = scenario::apply(base, overrides)?;
-    let warnings = sc.warnings().iter().map(ToString::to_string).collect::<Vec<_>>().join("; ");
     // Nothing is recorded; the summary does not depend on the recorder.
     sc.recorder = RecorderParams { rate_hz: 1e-6, pwm_edges: false, ..sc.recorder };
-    let mut sim = Simulation::new(&sc)?;
+    let checked = CheckedScenario::new(sc)?;
+    let warnings = checked.warnings().iter().map(ToString::to_string).collect::<Vec<_>>().join("; ");
+    let mut sim = Simulation::new(&checked)?;
+    let sc = checked.scenario();
     let mut observer = Cancellable { cancel };
     let start = Instant::now();
     let tol = 1e-9 / sc.valve.pwm_frequency_hz;

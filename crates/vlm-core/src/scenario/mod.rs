@@ -20,21 +20,18 @@ pub use layout::{
     rewrite_geometry,
 };
 
-use crate::attitude::{
-    AllocationError, AllocationMethod, Allocator, AttitudeError, AttitudePd, MAX_THRUSTERS, RigidBodyParams,
-};
+use crate::attitude::{AllocationMethod, AttitudeError, AttitudePd, MAX_THRUSTERS, RigidBodyParams};
 use crate::control::{HeaterDrive, ThrustPiParams};
 use crate::faults::Fault;
-use crate::integrators::rk4;
 use crate::saturation::SaturationCurve;
 
 /// Chip temperatures of the measurements behind the vapour-volume fit (16)-(17), K
 /// (paper Section II-B2: 383-413 K).
 pub const FIT_16_TEMPERATURE_K: (f64, f64) = (383.0, 413.0);
 use crate::tank::TankParams;
-use crate::thruster::{Thruster, ThrusterParams};
+use crate::thruster::ThrusterParams;
 use crate::validate::{self, ParameterError};
-use crate::valve::{Valve, ValveParams};
+use crate::valve::ValveParams;
 
 /// What went wrong with a scenario.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -268,56 +265,6 @@ impl Scenario {
                 .resolved_thrusters()
                 .is_ok_and(|r| r.iter().any(|t| t.thruster.thermal.model == ChipThermalModel::EnergyBalance))
     }
-
-    /// The allocator of this scenario's layout and limits.
-    ///
-    /// # Errors
-    /// A [`ParameterError`] on `attitude_control.allocation` when the method does not suit
-    /// the layout (the closed form needs four thrusters of rank 3).
-    pub fn allocator(&self) -> Result<Allocator, ParameterError> {
-        self.allocator_without(&[])
-    }
-
-    /// [`Self::allocator`] with the thrusters marked in `isolated` taken out (limit 0), by
-    /// least squares when any is (the closed form needs all four).
-    ///
-    /// # Errors
-    /// As [`Self::allocator`].
-    pub fn allocator_without(&self, isolated: &[bool]) -> Result<Allocator, ParameterError> {
-        let columns: Vec<_> = self
-            .thrusters
-            .iter()
-            .map(|t| crate::attitude::Mounting::new(t.position(), t.direction_vector()).torque_arm_m)
-            .collect();
-        let off = |k: usize| isolated.get(k).copied().unwrap_or(false);
-        let limits: Vec<f64> = self
-            .thrusters
-            .iter()
-            .enumerate()
-            .map(
-                |(k, t)| {
-                    if off(k) { 0.0 } else { t.max_thrust_n.unwrap_or(self.attitude_control.max_thrust_n) }
-                },
-            )
-            .collect();
-        let method = if isolated.iter().any(|&x| x) {
-            AllocationMethod::LeastSquares
-        } else {
-            self.attitude_control.allocation
-        };
-        Allocator::new(&columns, &limits, method).map_err(|e| match e {
-            AllocationError::TorqueScale { .. } => ParameterError::new(
-                "attitude_control.max_thrust_n",
-                format!("{:e}", self.attitude_control.max_thrust_n),
-                format!("limits whose torques the allocator can compute with ({e})"),
-            ),
-            e => ParameterError::new(
-                "attitude_control.allocation",
-                format!("{:?}", self.attitude_control.allocation).to_lowercase(),
-                format!("a method that suits the layout ({e})"),
-            ),
-        })
-    }
 }
 
 /// Initial conditions.
@@ -353,6 +300,13 @@ pub struct ScenarioWarning {
     pub value: f64,
     /// What goes wrong, and the value that would not.
     pub message: String,
+}
+
+impl ScenarioWarning {
+    /// A warning on `field` (its dotted path) with its value and what goes wrong.
+    pub fn new(field: &str, value: f64, message: String) -> Self {
+        Self { field: field.to_owned(), value, message }
+    }
 }
 
 impl std::fmt::Display for ScenarioWarning {
@@ -686,7 +640,6 @@ impl Scenario {
         if ac.period_divider == 0 {
             return Err(ParameterError::new("attitude_control.period_divider", 0, ">= 1"));
         }
-        self.allocator()?;
         let ini = &self.initial;
         for (name, v) in [("roll_deg", ini.roll_deg), ("pitch_deg", ini.pitch_deg), ("yaw_deg", ini.yaw_deg)]
         {
@@ -708,45 +661,13 @@ impl Scenario {
     }
 
     /// Values that are valid but will give wrong results, for a front end to show before
-    /// running (the run itself goes ahead). Call on a validated scenario.
-    ///
-    /// - The fixed-step RK4 method with `integrator.rk4_step_s` beyond RK4's real
-    ///   stability limit `2.785 / lambda` for the faster of two modes: the chamber's
-    ///   liquid-vapour mode ([`Thruster::liquid_vapour_rate_1_s`], at the initial chip
-    ///   temperature and the tank's initial pressure, the highest the chamber can reach)
-    ///   and the coil's `R_c / L(0)` (eq. (27) at the seat, its smallest inductance). Above
-    ///   it RK4 is unstable whenever a chamber holds liquid (or the plunger moves); the
-    ///   clamps of the chamber model keep the run bounded, so it completes, wrongly. The
-    ///   adaptive methods control their steps and are not checked.
+    /// running (the run itself goes ahead), as far as the data tell: values outside the
+    /// range the model was derived for, settings that have no effect. Call on a validated
+    /// scenario. The warnings that need the models (an RK4 step beyond its stability limit,
+    /// a valve that cannot hold the tank pressure) are the system's
+    /// (`system::CheckedScenario::warnings`, which includes these).
     pub fn warnings(&self) -> Vec<ScenarioWarning> {
         let mut out = Vec::new();
-        let ip = &self.integrator;
-        if ip.method == Method::Rk4 {
-            let thruster = Thruster::new_unchecked(self.thruster.clone());
-            let valve = Valve::new_unchecked(self.valve);
-            let t_k = self.initial.chip_temperature_k;
-            let p_pa = self.tank.initial_pressure_pa;
-            let chamber_1_s = thruster.liquid_vapour_rate_1_s(t_k, p_pa);
-            let coil_1_s = self.valve.coil_resistance_ohm / valve.inductance_h(0.0).0;
-            let (rate_1_s, what) = if chamber_1_s >= coil_1_s {
-                (chamber_1_s, format!("the chamber's liquid-vapour mode (at {p_pa} Pa and {t_k} K)"))
-            } else {
-                (coil_1_s, "the coil's R_c / L at the seat".to_owned())
-            };
-            let limit_s = rk4::REAL_STABILITY_LIMIT / rate_1_s;
-            if ip.rk4_step_s > limit_s && rate_1_s.is_finite() {
-                out.push(ScenarioWarning {
-                    field: "integrator.rk4_step_s".to_owned(),
-                    value: ip.rk4_step_s,
-                    message: format!(
-                        "RK4 is unstable above {limit_s:.3e} s for {what}, time constant {:.3e} s; \
-                         the run completes but its results are wrong. Use a step <= {limit_s:.3e} s \
-                         or an adaptive method (integrator.method = \"dopri5\")",
-                        1.0 / rate_1_s
-                    ),
-                });
-            }
-        }
         self.range_warnings(&mut out);
         out
     }
@@ -805,26 +726,6 @@ impl Scenario {
                      ({} K): the chamber's saturation temperature is extrapolated; the paper's \
                      model is for 1-5 bar",
                     self.thruster.antoine.max_temperature_k
-                ),
-            );
-        }
-        // The valve must hold the tank pressure with no current: at the seat, with an
-        // evacuated chamber, the pressure force p A_seat must not exceed the spring preload.
-        let valve = Valve::new_unchecked(self.valve);
-        let shut = crate::valve::ValveState { position_m: 0.0, current_a: 0.0 };
-        let inputs =
-            crate::valve::ValveInputs { voltage_v: 0.0, inlet_pressure_pa: p_t, outlet_pressure_pa: 0.0 };
-        let f_open_n = valve.net_force_n(&shut, &inputs);
-        if f_open_n > 0.0 {
-            let preload_n = valve.spring_force_n(0.0);
-            let p_hold = -preload_n / valve.seat_area_m2();
-            warn(
-                "tank.initial_pressure_pa",
-                p_t,
-                format!(
-                    "the valves cannot hold this pressure shut: with no current the pressure \
-                     force on the seat exceeds the spring preload by {f_open_n:.3e} N, so they \
-                     open by themselves (they hold up to {p_hold:.4e} Pa)"
                 ),
             );
         }

@@ -3,6 +3,9 @@
 //!
 //! - [`model`]: the flat state layout, the typed views of it, and the right-hand side.
 //! - [`channel`]: one valve + thruster channel on its own (for outside tools).
+//! - [`checked`]: a scenario checked for a run, once ([`CheckedScenario`], which
+//!   [`Simulation::new`] takes), the allocator of its layout and the warnings that need the
+//!   models.
 //! - [`simulation`]: the event-driven run loop (PWM edges and controller samples are
 //!   interval ends, never inside a step) and the recorder interface.
 //! - [`period_map`]: one channel over one PWM period, for linearisation.
@@ -12,6 +15,7 @@
 
 mod body;
 pub mod channel;
+pub mod checked;
 mod coupled;
 pub mod model;
 pub mod period_map;
@@ -21,6 +25,7 @@ mod stepping;
 pub mod summary;
 
 pub use channel::{CHANNEL_STATE_NAMES, CHANNEL_STATES, Channel, ChannelOutputs};
+pub use checked::CheckedScenario;
 pub use model::{Layout, MAX_STATES, MAX_THRUSTERS, Model, Mounting, State};
 pub use sample::{
     AttitudeSample, ChannelSample, FieldDoc, Sample, SamplePart, TankSample, ThrusterSample, TotalsSample,

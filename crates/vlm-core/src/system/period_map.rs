@@ -106,7 +106,7 @@ impl PeriodMap {
         rtol: Option<f64>,
         atol_scale: Option<f64>,
     ) -> Result<Self, SimulationError> {
-        let sim = Simulation::new(scenario)?;
+        let sim = Simulation::try_from(scenario)?;
         let n = sim.model().channels().len();
         let bad = |field: &str, value: String, allowed: &str| {
             SimulationError::Scenario(crate::scenario::ScenarioError::from(
@@ -377,7 +377,7 @@ mod tests {
         let mut sc = Scenario::paper();
         sc.duration_s = 0.005;
         sc.commands = vec![crate::scenario::Command::Duty { at_s: 0.0, duty: vec![0.4, 0.0, 0.0, 0.0] }];
-        let mut sim = Simulation::new(&sc).unwrap();
+        let mut sim = Simulation::try_from(&sc).unwrap();
         sim.step_period(&mut super::super::simulation::Discard).unwrap();
         let map = PeriodMap::new(&sc, 0, None, None).unwrap();
         let p_t = sc.tank.initial_pressure_pa;

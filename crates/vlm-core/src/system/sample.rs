@@ -252,10 +252,12 @@ mod tests {
     #[test]
     fn field_tables_list_exactly_the_serialised_fields() {
         fn check<T: SamplePart>() {
-            let value = serde_json::to_value(T::default()).unwrap();
-            let keys: Vec<&str> = value.as_object().unwrap().keys().map(String::as_str).collect();
-            let names: Vec<&str> = T::FIELDS.iter().map(|f| f.name).collect();
-            assert_eq!(keys, names);
+            // The derived serialisation writes exactly the table's fields, in its order.
+            let text = serde_json::to_string(&T::default()).unwrap();
+            let at: Vec<usize> =
+                T::FIELDS.iter().map(|f| text.find(&format!("\"{}\":", f.name)).unwrap()).collect();
+            assert!(at.windows(2).all(|w| w[0] < w[1]), "{text}");
+            assert_eq!(text.matches("\":").count(), T::FIELDS.len(), "{text}");
             for f in T::FIELDS {
                 let d = f.description();
                 assert!(!d.is_empty() && !d.starts_with(' ') && d.ends_with('.'), "{}: {d:?}", f.name);

@@ -160,7 +160,7 @@ where
             *i = run.isolated;
         }
         // Valid columns and limits (checked with the scenario): least squares takes any.
-        if let Ok(a) = self.scenario.allocator_without(&isolated[..self.n]) {
+        if let Ok(a) = crate::system::checked::allocator(&self.scenario, &isolated[..self.n]) {
             self.allocator = a;
         }
     }

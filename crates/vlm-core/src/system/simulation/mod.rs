@@ -40,6 +40,7 @@ use thiserror::Error;
 
 use super::body::BodyStepper;
 use super::channel::Channel;
+use super::checked::{self, CheckedScenario};
 use super::coupled::CoupledStepper;
 use super::model::{
     self, CH_STATES, CH_STATES_ENERGY, ChannelHeld, CurrentReference, Held, MAX_THRUSTERS, Model, Mounting,
@@ -253,14 +254,13 @@ impl<const C: usize> Engine<C>
 where
     Const<C>: DimMin<Const<C>, Output = Const<C>>,
 {
-    /// Validates the scenario and sets up the run at t = 0.
+    /// Sets up the run of a checked scenario at t = 0.
     ///
     /// # Errors
     ///
-    /// [`SimulationError::Scenario`] if the scenario is invalid.
-    pub fn new(scenario: &Scenario) -> Result<Self, SimulationError> {
-        scenario.validate().map_err(ScenarioError::from)?;
-        let s = scenario.clone();
+    /// [`SimulationError::Scenario`] if a thruster's overrides do not resolve.
+    pub fn new(checked: &CheckedScenario) -> Result<Self, SimulationError> {
+        let s = checked.scenario().clone();
         let resolved = s.resolved_thrusters().map_err(ScenarioError::from)?;
         let channels: Vec<Channel> = resolved
             .iter()
@@ -287,7 +287,7 @@ where
             channels.clone(),
             mountings,
         );
-        let allocator = s.allocator().map_err(ScenarioError::from)?;
+        let allocator = checked::allocator(&s, &[]).map_err(ScenarioError::from)?;
         let ini = &s.initial;
         let q0 = EulerZyx {
             roll_rad: ini.roll_deg.to_radians(),
@@ -344,7 +344,7 @@ where
             shared_channel_periods: 0,
             fast: (ip.stepping == Stepping::Fast
                 && ip.coupling == Coupling::Partitioned
-                && !scenario.recorder.pwm_edges)
+                && !checked.scenario().recorder.pwm_edges)
                 .then(|| FastStepping::new(ip.rtol, ip.atol_scale)),
             replay_this_period: false,
         };
@@ -772,17 +772,28 @@ macro_rules! each {
     };
 }
 
+impl TryFrom<&Scenario> for Simulation {
+    type Error = SimulationError;
+
+    /// Checks `scenario` ([`CheckedScenario::new`]) and sets up its run at t = 0.
+    fn try_from(scenario: &Scenario) -> Result<Self, SimulationError> {
+        Self::new(&CheckedScenario::new(scenario.clone())?)
+    }
+}
+
 impl Simulation {
-    /// Validates the scenario and sets up the run at t = 0.
+    /// Sets up the run of a checked scenario at t = 0 (the scenario is not checked again;
+    /// [`Simulation::try_from`] a [`Scenario`] checks it first).
     ///
     /// # Errors
     ///
-    /// [`SimulationError::Scenario`] if the scenario is invalid.
-    pub fn new(scenario: &Scenario) -> Result<Self, SimulationError> {
+    /// [`SimulationError::Scenario`] if a thruster's overrides do not resolve.
+    pub fn new(checked: &CheckedScenario) -> Result<Self, SimulationError> {
+        let scenario = checked.scenario();
         let inner = if scenario.energy_accounting() {
-            Inner::Energy(Box::new(Engine::new(scenario)?))
+            Inner::Energy(Box::new(Engine::new(checked)?))
         } else {
-            Inner::Plain(Box::new(Engine::new(scenario)?))
+            Inner::Plain(Box::new(Engine::new(checked)?))
         };
         Ok(Self { inner })
     }
@@ -854,7 +865,7 @@ mod tests {
         // the component, and the run stops instead of carrying it on.
         let mut scenario = Scenario::paper();
         scenario.duration_s = 0.01;
-        let mut sim = Engine::<CH_STATES>::new(&scenario).unwrap();
+        let mut sim = Engine::<CH_STATES>::new(&CheckedScenario::new(scenario.clone()).unwrap()).unwrap();
         sim.step_period(&mut Discard).unwrap();
         sim.y[model::Layout::PAPER.rate() + 1] = f64::NAN;
         match sim.step_period(&mut Discard) {
