@@ -29,6 +29,7 @@ __all__ = [
     "attitude_matrices",
     "characterize_json",
     "_cli_main",
+    "_sample_parts",
     "saturation",
 ]
 
