@@ -16,6 +16,11 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
   numpy array, SI units in the names: ``thruster0.thrust_n``, ``valve0.current_a``,
   ``tank.pressure_pa``, ``attitude.euler_deg.roll``, ...), ``run.summary`` (the fields of
   ``vlm run --json``) and ``run.to_pandas()`` (needs pandas).
+- :class:`Simulation`: a run its caller advances (``step()``, one PWM period;
+  ``advance_to(t_s)``, to a time on the PWM grid), reading ``time_s``, ``state``, the last
+  ``sample`` (the names of ``Run.signals``) and ``summary()`` in between; ``to_run()`` gives
+  what is recorded so far as a :class:`Run`. Stepped to the end, it gives exactly
+  :func:`simulate`'s run.
 - :func:`sweep`: many variants in parallel (rayon, GIL released), one numpy array per
   scalar summary field plus ``error``; results do not depend on ``threads``. With
   ``client=`` (a ``dask.distributed.Client``) the variants go to the cluster in chunks;
@@ -68,6 +73,7 @@ from vlm._vlm import (
     Run,
     Scenario,
     ScenarioError,
+    Simulation,
     SimulationError,
     VlmError,
     __version__,
@@ -86,6 +92,7 @@ __all__ = [
     "Run",
     "Scenario",
     "ScenarioError",
+    "Simulation",
     "SimulationError",
     "VlmError",
     "__version__",

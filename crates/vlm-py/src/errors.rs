@@ -2,7 +2,7 @@
 //! from `vlm-core`'s error enums.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyKeyboardInterrupt};
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use vlm_core::scenario::ScenarioError as CoreScenarioError;
 use vlm_core::system::SimulationError as CoreSimulationError;
@@ -56,6 +56,9 @@ pub enum RunError {
     },
     /// Stopped by Ctrl-C.
     Interrupted(String),
+    /// A request the run cannot carry out (a time off the PWM grid, a step past the end):
+    /// `ValueError`.
+    Request(String),
 }
 
 impl RunError {
@@ -88,6 +91,7 @@ impl RunError {
                 Self::Simulation { message: format!("{prefix}: {message}"), time_s, component }
             }
             Self::Interrupted(m) => Self::Interrupted(format!("{prefix}: {m}")),
+            Self::Request(m) => Self::Request(format!("{prefix}: {m}")),
         }
     }
 
@@ -97,6 +101,7 @@ impl RunError {
             Self::Scenario { message, .. } => format!("ScenarioError: {message}"),
             Self::Simulation { message, .. } => format!("SimulationError: {message}"),
             Self::Interrupted(m) => format!("KeyboardInterrupt: {m}"),
+            Self::Request(m) => format!("ValueError: {m}"),
         }
     }
 }
@@ -120,6 +125,7 @@ impl From<RunError> for PyErr {
                 RunError::Scenario { message, .. } => ScenarioError::new_err(message.clone()),
                 RunError::Simulation { message, .. } => SimulationError::new_err(message.clone()),
                 RunError::Interrupted(m) => return PyKeyboardInterrupt::new_err(m.clone()),
+                RunError::Request(m) => return PyValueError::new_err(m.clone()),
             };
             let value = err.value(py);
             // Setting an attribute on a fresh exception instance cannot fail; if it did, the
@@ -132,7 +138,7 @@ impl From<RunError> for PyErr {
                 RunError::Simulation { time_s, component, .. } => {
                     value.setattr("time_s", time_s).and_then(|()| value.setattr("component", component))
                 }
-                RunError::Interrupted(_) => Ok(()),
+                RunError::Interrupted(_) | RunError::Request(_) => Ok(()),
             };
             err
         })
@@ -170,6 +176,7 @@ impl From<CoreSimulationError> for RunError {
         match e {
             CoreSimulationError::Scenario(s) => s.into(),
             e @ CoreSimulationError::Interrupted { .. } => Self::Interrupted(e.to_string()),
+            e @ CoreSimulationError::Request { .. } => Self::Request(e.to_string()),
             CoreSimulationError::Integration { time_s, ref component, .. } => {
                 let component = Some(component.clone());
                 Self::Simulation { message: e.to_string(), time_s: Some(time_s), component }

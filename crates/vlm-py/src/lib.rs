@@ -9,7 +9,7 @@
 //! - `vlm._vlm`: `__version__`, the exception tree `VlmError(Exception)`,
 //!   `ScenarioError(VlmError)`, `SimulationError(VlmError)` ([`errors`]); `Scenario` and its
 //!   dotted-path overrides ([`scenario`]); `simulate` and `Run` ([`run`], with the signal
-//!   naming of [`flatten`]); `sweep` ([`sweep`], on rayon); `ChannelModel` ([`channel`]);
+//!   naming of [`flatten`]); `Simulation`, a run its caller steps ([`stepping`]); `sweep` ([`sweep`], on rayon); `ChannelModel` ([`channel`]);
 //!   `PeriodMap` and `attitude_matrices` ([`period_map`], for `vlm.linearize`); `_cli_main`,
 //!   the `vlm` command for the console script ([`cli`]).
 //!   Long runs go through [`interrupt`], which keeps Ctrl-C working with the GIL released.
@@ -28,6 +28,7 @@ mod period_map;
 mod run;
 mod saturation;
 mod scenario;
+mod stepping;
 mod sweep;
 
 use pyo3::prelude::*;
@@ -46,6 +47,7 @@ fn _vlm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::add_attributes(py)?;
     m.add_class::<scenario::PyScenario>()?;
     m.add_class::<run::PyRun>()?;
+    m.add_class::<stepping::PySimulation>()?;
     m.add_class::<channel::PyChannelModel>()?;
     m.add_class::<period_map::PyPeriodMap>()?;
     m.add_function(wrap_pyfunction!(run::simulate, m)?)?;

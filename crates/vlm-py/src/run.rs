@@ -17,9 +17,8 @@ use crate::interrupt;
 use crate::json;
 use crate::scenario::PyScenario;
 
-/// Records every sample into a row-major table of signals.
-struct Recorder<'a> {
-    cancel: &'a AtomicBool,
+/// The samples and events of a run as they are recorded: a row-major table of signals.
+pub struct Recording {
     layout: Layout,
     flat: Flattener,
     t: Vec<f64>,
@@ -28,63 +27,110 @@ struct Recorder<'a> {
     error: Option<String>,
 }
 
+impl Recording {
+    /// An empty recording of a run with `scenario`'s channels.
+    ///
+    /// # Errors
+    ///
+    /// If the sample cannot be flattened (a programming error: a map inside `Sample`).
+    pub fn new(scenario: &Scenario) -> Result<Self, RunError> {
+        // The column names of a sample with this scenario's channels.
+        let template = Sample { channel_count: scenario.thrusters.len(), ..Sample::default() };
+        let layout = Layout::of(&template).map_err(|e| RunError::simulation(format!("recorder: {e}")))?;
+        Ok(Self {
+            layout,
+            flat: Flattener::default(),
+            t: Vec::new(),
+            rows: Vec::new(),
+            events: Vec::new(),
+            error: None,
+        })
+    }
+
+    /// The observer that records into `self`, stopping the run when `cancel` is set.
+    pub fn observer<'a>(&'a mut self, cancel: &'a AtomicBool) -> Recorder<'a> {
+        Recorder { recording: self, cancel }
+    }
+
+    /// An error of the recorder, as the run's.
+    ///
+    /// # Errors
+    ///
+    /// The first sample that could not be flattened.
+    pub fn check(&self) -> Result<(), RunError> {
+        self.error.as_ref().map_or(Ok(()), |e| Err(RunError::simulation(format!("recorder: {e}"))))
+    }
+
+    /// The signal names, in column order.
+    pub fn names(&self) -> &[String] {
+        &self.layout.names
+    }
+
+    /// The last recorded sample: its time and its row (in [`Self::names`] order).
+    pub fn last(&self) -> Option<(f64, &[f64])> {
+        let n = self.layout.names.len();
+        let t = *self.t.last()?;
+        Some((t, &self.rows[self.rows.len() - n..]))
+    }
+
+    /// The recorded run as a `vlm.Run`, with `summary` and the `scenario` that was run.
+    ///
+    /// # Errors
+    ///
+    /// A Python error building the arrays.
+    pub fn to_run(&self, py: Python<'_>, summary: &RunSummary, scenario: Scenario) -> PyResult<PyRun> {
+        let names = &self.layout.names;
+        let n_signals = names.len();
+        let n_samples = self.t.len();
+        let signals = PyDict::new(py);
+        for (j, name) in names.iter().enumerate() {
+            let column: Vec<f64> = (0..n_samples).map(|i| self.rows[i * n_signals + j]).collect();
+            signals.set_item(name, frozen_array(py, column)?)?;
+        }
+        Ok(PyRun {
+            t: frozen_array(py, self.t.clone())?.unbind(),
+            signals: signals.unbind(),
+            summary: serde_json::to_value(summary).unwrap_or(Value::Null),
+            scenario,
+            events: self.events.clone(),
+            fields: names.iter().cloned().zip(self.layout.fields.iter().copied()).collect(),
+        })
+    }
+}
+
+/// Records every sample of a run into a [`Recording`].
+pub struct Recorder<'a> {
+    recording: &'a mut Recording,
+    cancel: &'a AtomicBool,
+}
+
 impl Observer for Recorder<'_> {
     fn sample(&mut self, sample: &Sample) {
-        if let Err(e) = self.flat.flatten(sample) {
-            self.error.get_or_insert_with(|| e.to_string());
+        let r = &mut *self.recording;
+        if let Err(e) = r.flat.flatten(sample) {
+            r.error.get_or_insert_with(|| e.to_string());
             return;
         }
-        let values = &self.flat.values;
-        self.t.push(values.get(self.layout.time).copied().unwrap_or(f64::NAN));
-        self.rows.extend(self.layout.keep.iter().map(|&i| values.get(i).copied().unwrap_or(f64::NAN)));
+        let values = &r.flat.values;
+        r.t.push(values.get(r.layout.time).copied().unwrap_or(f64::NAN));
+        r.rows.extend(r.layout.keep.iter().map(|&i| values.get(i).copied().unwrap_or(f64::NAN)));
     }
 
     fn event(&mut self, time_s: f64, message: &str) {
-        self.events.push((time_s, message.to_owned()));
+        self.recording.events.push((time_s, message.to_owned()));
     }
 
     fn keep_going(&mut self) -> bool {
-        self.error.is_none() && !self.cancel.load(Ordering::Relaxed)
+        self.recording.error.is_none() && !self.cancel.load(Ordering::Relaxed)
     }
 }
 
-/// What a finished run hands back to Python.
-struct Recorded {
-    summary: RunSummary,
-    names: Vec<String>,
-    fields: Vec<&'static str>,
-    t: Vec<f64>,
-    rows: Vec<f64>,
-    events: Vec<(f64, String)>,
-}
-
-fn record(checked: &CheckedScenario, cancel: &AtomicBool) -> Result<Recorded, RunError> {
-    // The column names of a sample with this scenario's channels.
-    let template = Sample { channel_count: checked.scenario().thrusters.len(), ..Sample::default() };
-    let layout = Layout::of(&template).map_err(|e| RunError::simulation(format!("recorder: {e}")))?;
-    let mut recorder = Recorder {
-        cancel,
-        layout,
-        flat: Flattener::default(),
-        t: Vec::new(),
-        rows: Vec::new(),
-        events: Vec::new(),
-        error: None,
-    };
+fn record(checked: &CheckedScenario, cancel: &AtomicBool) -> Result<(Recording, RunSummary), RunError> {
+    let mut recording = Recording::new(checked.scenario())?;
     let mut sim = Simulation::new(checked)?;
-    let result = sim.run(&mut recorder);
-    if let Some(e) = recorder.error {
-        return Err(RunError::simulation(format!("recorder: {e}")));
-    }
-    let summary = result?;
-    Ok(Recorded {
-        summary,
-        names: recorder.layout.names,
-        fields: recorder.layout.fields,
-        t: recorder.t,
-        rows: recorder.rows,
-        events: recorder.events,
-    })
+    let result = sim.run(&mut recording.observer(cancel));
+    recording.check()?;
+    Ok((recording, result?))
 }
 
 /// A summary as Python data: the fields of `vlm run --json`; a NaN (e.g. a rise time that
@@ -236,7 +282,7 @@ impl LogRate {
     /// `ValueError` naming `log_rate_hz`, its value and the allowed range, for a rate the
     /// recorder cannot meet (the check of `vlm run --log-rate`, the core's
     /// `RecorderParams::check_requested_rate`).
-    fn apply(self, scenario: &mut Scenario) -> PyResult<()> {
+    pub fn apply(self, scenario: &mut Scenario) -> PyResult<()> {
         let f_pwm_hz = scenario.valve.pwm_frequency_hz;
         match self {
             Self::Scenario => {}
@@ -286,28 +332,12 @@ pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: L
         let message = CString::new(w.to_string()).unwrap_or_default();
         PyErr::warn(py, &user_warning, &message, 1)?;
     }
-    let recorded = interrupt::run(py, move |cancel| record(&checked, cancel))??;
-    if let Some(w) =
-        recorded.summary.fast.as_ref().and_then(|f| f.contract_warning(recorded.summary.total_impulse_n_s))
-    {
+    let (recording, summary) = interrupt::run(py, move |cancel| record(&checked, cancel))??;
+    if let Some(w) = summary.fast.as_ref().and_then(|f| f.contract_warning(summary.total_impulse_n_s)) {
         let message = CString::new(w).unwrap_or_default();
         PyErr::warn(py, &user_warning, &message, 1)?;
     }
-    let n_signals = recorded.names.len();
-    let n_samples = recorded.t.len();
-    let signals = PyDict::new(py);
-    for (j, name) in recorded.names.iter().enumerate() {
-        let column: Vec<f64> = (0..n_samples).map(|i| recorded.rows[i * n_signals + j]).collect();
-        signals.set_item(name, frozen_array(py, column)?)?;
-    }
-    Ok(PyRun {
-        t: frozen_array(py, recorded.t)?.unbind(),
-        signals: signals.unbind(),
-        summary: serde_json::to_value(&recorded.summary).unwrap_or(Value::Null),
-        scenario: sc,
-        events: recorded.events,
-        fields: recorded.names.iter().cloned().zip(recorded.fields.iter().copied()).collect(),
-    })
+    recording.to_run(py, &summary, sc)
 }
 
 /// The core's sample parts and their fields, `{part: [(field, description), ...]}` (for the

@@ -100,6 +100,15 @@ pub enum SimulationError {
         /// Simulated time reached, s.
         time_s: f64,
     },
+    /// A request of the caller that the run cannot carry out (stepping past its end, a time
+    /// off the PWM grid or in the past); the run is unchanged.
+    #[error("at t = {time_s} s: {message}")]
+    Request {
+        /// Simulated time of the run, s.
+        time_s: f64,
+        /// What was asked and what is allowed.
+        message: String,
+    },
 }
 
 impl SimulationError {
@@ -425,6 +434,94 @@ where
         }
         self.record(observer, self.time_s());
         Ok(self.summary(start.elapsed().as_secs_f64()))
+    }
+
+    /// Advances one PWM period, as [`Self::run`] does; the period that ends the run also
+    /// records its last sample (as `run` does), so that stepping to the end gives `run`'s
+    /// samples, bit for bit.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Request`] if the run has finished; otherwise as
+    /// [`Self::step_period`].
+    pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        if self.finished() {
+            return Err(SimulationError::Request {
+                time_s: self.time_s(),
+                message: format!(
+                    "the run has finished (duration_s = {} s): no period is left to step",
+                    self.scenario.duration_s
+                ),
+            });
+        }
+        self.step_period(observer)?;
+        if self.finished() {
+            self.record(observer, self.time_s());
+        }
+        Ok(())
+    }
+
+    /// The period index of time `t_s` on the run's PWM grid (`k / f_PWM`, and `duration_s`
+    /// at the end), to 1e-9 of a period.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Request`] for a time off the grid (naming the two grid times
+    /// around it), before the run's time or after its end.
+    pub fn period_index_at(&self, t_s: f64) -> Result<u64, SimulationError> {
+        let request = |message: String| SimulationError::Request { time_s: self.time_s(), message };
+        let end_s = self.scenario.duration_s;
+        if !t_s.is_finite() || t_s > end_s * (1.0 + 1e-12) {
+            return Err(request(format!("t_s = {t_s}: after the end of the run (duration_s = {end_s} s)")));
+        }
+        let x = t_s * self.f_pwm_hz;
+        let k = x.round();
+        let k = if (x - k).abs() <= 1e-9 {
+            k as u64
+        } else if (t_s - end_s).abs() <= 1e-12 * end_s {
+            self.n_periods
+        } else {
+            let below = self.time_of(x.floor() as u64);
+            let above = self.time_of(x.ceil() as u64);
+            return Err(request(format!(
+                "t_s = {t_s} is not on the PWM grid of {} s: the nearest grid times are {below} s and {above} s",
+                1.0 / self.f_pwm_hz
+            )));
+        };
+        let k = k.min(self.n_periods);
+        if k < self.period_index {
+            return Err(request(format!("t_s = {t_s}: before the run's time (it only goes forward)")));
+        }
+        Ok(k)
+    }
+
+    /// Steps ([`Self::step`]) until the run's time is `t_s`, a time on the PWM grid at or
+    /// after the run's time (`t_s` equal to it: nothing to do).
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Request`] for a time [`Self::period_index_at`] refuses (before
+    /// any step); [`SimulationError::Interrupted`] if the observer stops the run; as
+    /// [`Self::step_period`].
+    pub fn advance_to(&mut self, t_s: f64, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        let k = self.period_index_at(t_s)?;
+        while self.period_index < k {
+            if !observer.keep_going() {
+                return Err(SimulationError::Interrupted { time_s: self.time_s() });
+            }
+            self.step(observer)?;
+        }
+        Ok(())
+    }
+
+    /// The PWM period, s.
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.f_pwm_hz
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
     }
 
     /// Advances one PWM period (controllers, recorder, integration over the edges).
@@ -850,6 +947,37 @@ impl Simulation {
     /// The summary of the run so far.
     pub fn summary(&self, wall_time_s: f64) -> RunSummary {
         each!(&self.inner, e => e.summary(wall_time_s))
+    }
+
+    /// Advances one PWM period for a caller that steps the run itself; stepping to the end
+    /// gives [`Self::run`]'s samples and summary, bit for bit.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Request`] if the run has finished; as [`Self::run`].
+    pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        each!(&mut self.inner, e => e.step(observer))
+    }
+
+    /// Steps until the run's time is `t_s`, a time on the PWM grid (`k / f_PWM`, or the
+    /// run's end) at or after the run's time.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Request`] for a time off the grid (naming the nearest two grid
+    /// times), in the past or after the end, before any step; as [`Self::run`].
+    pub fn advance_to(&mut self, t_s: f64, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        each!(&mut self.inner, e => e.advance_to(t_s, observer))
+    }
+
+    /// The PWM period, s: the step of [`Self::step`] and the grid of [`Self::advance_to`].
+    pub fn period_s(&self) -> f64 {
+        each!(&self.inner, e => e.period_s())
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        each!(&self.inner, e => e.scenario())
     }
 }
 

@@ -1,0 +1,153 @@
+//! `vlm.Simulation`: a run that its caller advances, PWM period by PWM period, reading its
+//! state and samples in between (the core's `Simulation::step` / `advance_to`).
+
+use std::ffi::CString;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use pyo3::exceptions::PyUserWarning;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde_json::Value;
+use vlm_core::scenario::Scenario;
+use vlm_core::system::{CheckedScenario, Simulation};
+
+use crate::errors::RunError;
+use crate::interrupt;
+use crate::run::{LogRate, PyRun, Recording, summary_dict};
+use crate::scenario::PyScenario;
+
+/// A run advanced by its caller: `step()` (one PWM period) or `advance_to(t_s)` (to a time
+/// on the PWM grid). Stepping to the end with no commands of the caller gives exactly
+/// `vlm.simulate`'s samples and summary.
+#[pyclass(name = "Simulation", module = "vlm._vlm")]
+pub struct PySimulation {
+    sim: Simulation,
+    recording: Recording,
+    /// The scenario as run (with the recorder settings used).
+    scenario: Scenario,
+    /// Wall time spent stepping so far, s.
+    wall_s: f64,
+}
+
+impl PySimulation {
+    /// Runs `work` on the simulation and its recording with the GIL released (Ctrl-C stops
+    /// it within a PWM period and raises `KeyboardInterrupt`).
+    fn advance<F>(&mut self, py: Python<'_>, work: F) -> PyResult<()>
+    where
+        F: FnOnce(&mut Simulation, &mut Recording, &AtomicBool) -> Result<(), RunError> + Send,
+    {
+        let start = Instant::now();
+        let (sim, recording) = (&mut self.sim, &mut self.recording);
+        let result = interrupt::run(py, move |cancel| {
+            work(sim, recording, cancel)?;
+            recording.check()
+        });
+        self.wall_s += start.elapsed().as_secs_f64();
+        Ok(result??)
+    }
+}
+
+#[pymethods]
+impl PySimulation {
+    /// A run of `scenario` at t = 0, recording at `log_rate_hz` as `vlm.simulate` does
+    /// (left out: 100 Hz, or every period of a slower PWM; `None`: the scenario's
+    /// recorder). Raises `ScenarioError` for a scenario that fails its check and issues a
+    /// `UserWarning` for each of `Scenario.warnings()`, as `vlm.simulate` does.
+    #[new]
+    #[pyo3(signature = (scenario, *, log_rate_hz = LogRate::Default), text_signature = "(scenario, *, log_rate_hz=100.0)")]
+    fn new(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<Self> {
+        let mut sc = scenario.get().inner.clone();
+        log_rate_hz.apply(&mut sc)?;
+        let checked = CheckedScenario::new(sc.clone()).map_err(RunError::from)?;
+        let user_warning = py.get_type::<PyUserWarning>();
+        for w in checked.warnings() {
+            let message = CString::new(w.to_string()).unwrap_or_default();
+            PyErr::warn(py, &user_warning, &message, 1)?;
+        }
+        let recording = Recording::new(&sc)?;
+        let sim = Simulation::new(&checked).map_err(RunError::from)?;
+        Ok(Self { sim, recording, scenario: sc, wall_s: 0.0 })
+    }
+
+    /// Advances one PWM period (`period_s`). Raises `ValueError` once the run has finished,
+    /// `SimulationError` on a numerical failure.
+    fn step(&mut self, py: Python<'_>) -> PyResult<()> {
+        self.advance(py, |sim, recording, cancel| Ok(sim.step(&mut recording.observer(cancel))?))
+    }
+
+    /// Advances to `t_s`, a time on the PWM grid (`k * period_s`, or the run's end) at or
+    /// after `time_s`. Raises `ValueError` for a time off the grid (naming the nearest two
+    /// grid times), in the past or after the end, before any step.
+    fn advance_to(&mut self, py: Python<'_>, t_s: f64) -> PyResult<()> {
+        self.advance(py, |sim, recording, cancel| Ok(sim.advance_to(t_s, &mut recording.observer(cancel))?))
+    }
+
+    /// Simulated time now, s.
+    #[getter]
+    fn time_s(&self) -> f64 {
+        self.sim.time_s()
+    }
+
+    /// Whether the run has reached its duration.
+    #[getter]
+    fn finished(&self) -> bool {
+        self.sim.finished()
+    }
+
+    /// The PWM period, s: the step of `step()` and the grid of `advance_to`.
+    #[getter]
+    fn period_s(&self) -> f64 {
+        self.sim.period_s()
+    }
+
+    /// The integration state now, `{name: value}` (a new dict each time): the tank's liquid
+    /// mass, each channel's valve and chamber states, the attitude quaternion and rate, and
+    /// each channel's expelled mass and impulse so far, names with their units
+    /// (`channel[0].chamber.chip_temperature_k`, `attitude.rate_rad_s[2]`, ...).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let layout = self.sim.model().layout();
+        let y = self.sim.state();
+        let out = PyDict::new(py);
+        for i in 0..layout.len() {
+            out.set_item(layout.state_name(i), y[i])?;
+        }
+        Ok(out)
+    }
+
+    /// The last recorded sample, `{name: value}` with the names of `Run.signals` and its
+    /// time as `time_s` (a new dict each time), or `None` before the first. Samples are taken
+    /// at the start of a PWM period at the recorder's rate, and at the end of the run.
+    #[getter]
+    fn sample<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some((t, row)) = self.recording.last() else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("time_s", t)?;
+        for (name, v) in self.recording.names().iter().zip(row) {
+            out.set_item(name, *v)?;
+        }
+        Ok(Some(out))
+    }
+
+    /// The run summary so far (the fields of `vlm run --json`; at the end, `vlm.simulate`'s).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let summary = self.sim.summary(self.wall_s);
+        summary_dict(py, &serde_json::to_value(&summary).unwrap_or(Value::Null))
+    }
+
+    /// What has been recorded so far as a `vlm.Run` (samples, events, the summary so far).
+    fn to_run(&self, py: Python<'_>) -> PyResult<PyRun> {
+        self.recording.to_run(py, &self.sim.summary(self.wall_s), self.scenario.clone())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Simulation(scenario={:?}, time_s={}, duration_s={}, finished={})",
+            self.scenario.name,
+            self.sim.time_s(),
+            self.scenario.duration_s,
+            self.sim.finished()
+        )
+    }
+}
