@@ -112,3 +112,54 @@ def test_requests_the_run_cannot_carry_out_are_errors_that_say_why() -> None:
         sim.step()
     with pytest.raises(ValueError, match="log_rate_hz"):
         vlm.Simulation(vlm.Scenario.paper(), log_rate_hz=400.0)
+
+
+SCHEDULE = [
+    {"kind": "thrust", "at_s": 0.0, "thrust_n": [5e-4] * 4},
+    {"kind": "attitude", "at_s": 0.2, "roll_deg": 5.0, "pitch_deg": 0.0, "yaw_deg": -2.0},
+    {"kind": "torque", "at_s": 0.4, "torque_n_m": [1e-6, -2e-6, 0.0]},
+    {"kind": "heater", "at_s": 0.5, "thruster": 3, "drive": {"mode": "constant_power", "power_w": 0.3}},
+    {"kind": "duty", "at_s": 0.6, "duty": [0.2, 0.0, 0.7, 0.0]},
+    {"kind": "on_time", "at_s": 0.8, "on_time_s": [0.0023, 0.0, 0.002, 0.005]},
+    {"kind": "fault", "at_s": 0.9, "thruster": 1, "fault": {"type": "heater_failed"}},
+]
+
+
+def test_commands_at_run_time_are_the_schedule_bit_for_bit() -> None:
+    base = vlm.Scenario.paper().with_overrides({"duration_s": 1.0})
+    ref = vlm.simulate(base.with_overrides({"commands": SCHEDULE}))
+    sim = vlm.Simulation(base.with_overrides({"commands": []}))
+    for cmd in SCHEDULE:
+        sim.advance_to(float(cmd["at_s"]))  # type: ignore[arg-type]
+        fields = {k: v for k, v in cmd.items() if k != "at_s"}
+        if cmd["kind"] == "thrust":
+            sim.command("thrust", thrust_n=fields["thrust_n"])  # the keyword form
+        else:
+            sim.command(fields)
+    sim.advance_to(1.0)
+    run = sim.to_run()
+    same_summary(run.summary, ref.summary)
+    assert run.events == ref.events
+    for name, values in ref.signals.items():
+        np.testing.assert_array_equal(run.signals[name], values, err_msg=name)
+    assert json.loads(run.scenario.to_json())["commands"] == json.loads(ref.scenario.to_json())["commands"]
+
+
+def test_a_bad_command_names_its_field() -> None:
+    sim = vlm.Simulation(vlm.Scenario.paper().with_overrides({"duration_s": 0.05, "commands": []}))
+    with pytest.raises(vlm.ScenarioError, match="command.duty") as e:
+        sim.command("duty", duty=[0.5] * 3)
+    assert e.value.field == "command.duty"
+    with pytest.raises(vlm.ScenarioError, match=r"command.thrust_n\[0\]"):
+        sim.command({"kind": "thrust", "thrust_n": [2.0, 0.0, 0.0, 0.0]})
+    with pytest.raises(vlm.ScenarioError, match=r"command.on_time_s\[1\].*one PWM period"):
+        sim.command("on_time", on_time_s=[0.0, 0.006, 0.0, 0.0])
+    with pytest.raises(vlm.ScenarioError, match="command.at_s"):
+        sim.command({"kind": "duty", "at_s": 0.0, "duty": [0.5] * 4})
+    with pytest.raises(vlm.ScenarioError, match="command") as e:
+        sim.command("warp", speed=9.0)
+    with pytest.raises(vlm.ScenarioError, match="command"):
+        sim.command("duty", dutty=[0.5] * 4)
+    sim.advance_to(0.05)
+    with pytest.raises(ValueError, match="has finished"):
+        sim.command("duty", duty=[0.5] * 4)

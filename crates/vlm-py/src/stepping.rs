@@ -9,11 +9,12 @@ use pyo3::exceptions::PyUserWarning;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde_json::Value;
-use vlm_core::scenario::Scenario;
+use vlm_core::scenario::Command;
 use vlm_core::system::{CheckedScenario, Simulation};
 
 use crate::errors::RunError;
 use crate::interrupt;
+use crate::json;
 use crate::run::{LogRate, PyRun, Recording, summary_dict};
 use crate::scenario::PyScenario;
 
@@ -24,8 +25,6 @@ use crate::scenario::PyScenario;
 pub struct PySimulation {
     sim: Simulation,
     recording: Recording,
-    /// The scenario as run (with the recorder settings used).
-    scenario: Scenario,
     /// Wall time spent stepping so far, s.
     wall_s: f64,
 }
@@ -67,7 +66,7 @@ impl PySimulation {
         }
         let recording = Recording::new(&sc)?;
         let sim = Simulation::new(&checked).map_err(RunError::from)?;
-        Ok(Self { sim, recording, scenario: sc, wall_s: 0.0 })
+        Ok(Self { sim, recording, wall_s: 0.0 })
     }
 
     /// Advances one PWM period (`period_s`). Raises `ValueError` once the run has finished,
@@ -81,6 +80,58 @@ impl PySimulation {
     /// grid times), in the past or after the end, before any step.
     fn advance_to(&mut self, py: Python<'_>, t_s: f64) -> PyResult<()> {
         self.advance(py, |sim, recording, cancel| Ok(sim.advance_to(t_s, &mut recording.observer(cancel))?))
+    }
+
+    /// Gives a command at run time, in the scenario's command format without `at_s`
+    /// (`{"kind": "duty", "duty": [...]}`, or the kind and its fields as keywords:
+    /// `command("thrust", thrust_n=[...])`): it takes effect at the start of the next period,
+    /// exactly as the same command scheduled at `time_s` would, and is logged as the
+    /// scheduled ones are (`Run.events`). Kinds: `attitude` (roll_deg, pitch_deg, yaw_deg),
+    /// `torque` (torque_n_m), `thrust` (thrust_n), `duty` (duty), `on_time` (on_time_s),
+    /// `heater` (thruster, drive), `fault` (thruster, fault, isolated). Raises
+    /// `ScenarioError` naming the field for a wrong shape or a value out of range, and
+    /// `ValueError` once the run has finished.
+    #[pyo3(signature = (kind, /, **fields))]
+    fn command(&mut self, kind: &Bound<'_, PyAny>, fields: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+        let mut doc = if let Ok(name) = kind.extract::<String>() {
+            let mut map = serde_json::Map::new();
+            map.insert("kind".to_owned(), Value::String(name));
+            Value::Object(map)
+        } else {
+            json::to_json("command", kind)??
+        };
+        if let Some(f) = fields {
+            let extra = json::to_json("command", f.as_any())??;
+            if let (Value::Object(m), Value::Object(e)) = (&mut doc, extra) {
+                m.extend(e);
+            }
+        }
+        let Value::Object(map) = &mut doc else {
+            return Err(RunError::scenario_field(
+                "command",
+                "command: a dict with a \"kind\" and its fields",
+            )
+            .into());
+        };
+        if map.contains_key("at_s") {
+            return Err(RunError::scenario_field(
+                "command.at_s",
+                format!(
+                    "command.at_s: a command at run time takes effect now (t = {} s), at the next period; \
+                     leave at_s out (schedule later ones in the scenario's commands)",
+                    self.sim.time_s()
+                ),
+            )
+            .into());
+        }
+        map.insert("at_s".to_owned(), Value::from(self.sim.time_s()));
+        let command: Command = serde_path_to_error::deserialize(&doc).map_err(|e| {
+            let path = e.path().to_string();
+            let field =
+                if path == "." || path.is_empty() { "command".to_owned() } else { format!("command.{path}") };
+            RunError::scenario_field(&field, format!("{field}: {}", e.inner()))
+        })?;
+        Ok(self.sim.command(command).map_err(RunError::from)?)
     }
 
     /// Simulated time now, s.
@@ -136,17 +187,19 @@ impl PySimulation {
         summary_dict(py, &serde_json::to_value(&summary).unwrap_or(Value::Null))
     }
 
-    /// What has been recorded so far as a `vlm.Run` (samples, events, the summary so far).
+    /// What has been recorded so far as a `vlm.Run` (samples, events, the summary so far;
+    /// its `scenario` holds the commands given at run time in its `commands`, so that it
+    /// runs again to the same result).
     fn to_run(&self, py: Python<'_>) -> PyResult<PyRun> {
-        self.recording.to_run(py, &self.sim.summary(self.wall_s), self.scenario.clone())
+        self.recording.to_run(py, &self.sim.summary(self.wall_s), self.sim.scenario().clone())
     }
 
     fn __repr__(&self) -> String {
         format!(
             "Simulation(scenario={:?}, time_s={}, duration_s={}, finished={})",
-            self.scenario.name,
+            self.sim.scenario().name,
             self.sim.time_s(),
-            self.scenario.duration_s,
+            self.sim.scenario().duration_s,
             self.sim.finished()
         )
     }

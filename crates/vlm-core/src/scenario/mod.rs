@@ -212,6 +212,37 @@ pub enum Command {
         /// Yaw (about z), deg.
         yaw_deg: f64,
     },
+    /// A body torque demand, N m, body axes: the allocation sets the thrust references
+    /// (the PD law is bypassed), at the attitude law's rate.
+    Torque {
+        /// Start time, s.
+        at_s: f64,
+        /// Torque demand `[x, y, z]`, N m.
+        torque_n_m: [f64; 3],
+    },
+    /// Open-loop valve on-times for the next PWM period, one per valve, bypassing the PI
+    /// loops: valve `i` is driven for `on_time_s[i]` (at most one period) from the start of
+    /// the period, then shut until the next command (the way a flight computer drives a
+    /// valve; Basilisk's thruster on-time command, period by period).
+    OnTime {
+        /// Start time, s.
+        at_s: f64,
+        /// On-time of each valve in the period, s, in [0, 1 / valve.pwm_frequency_hz] (as
+        /// many as `thrusters`).
+        on_time_s: Vec<f64>,
+    },
+    /// The heater drive of one thruster from this time on (a constant power or voltage, or
+    /// any controller of `heater_drive`); without `drive`, the thruster's own drive of the
+    /// scenario again.
+    Heater {
+        /// Start time, s.
+        at_s: f64,
+        /// Index of the thruster in `thrusters`.
+        thruster: usize,
+        /// The drive; left out: the scenario's own for this thruster.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        drive: Option<HeaterDrive>,
+    },
 }
 
 impl Command {
@@ -221,8 +252,26 @@ impl Command {
             Self::Thrust { at_s, .. }
             | Self::Duty { at_s, .. }
             | Self::Attitude { at_s, .. }
-            | Self::Fault { at_s, .. } => at_s,
+            | Self::Fault { at_s, .. }
+            | Self::Torque { at_s, .. }
+            | Self::OnTime { at_s, .. }
+            | Self::Heater { at_s, .. } => at_s,
         }
+    }
+
+    /// The same command at time `at_s`.
+    #[must_use]
+    pub fn at(mut self, t_s: f64) -> Self {
+        match &mut self {
+            Self::Thrust { at_s, .. }
+            | Self::Duty { at_s, .. }
+            | Self::Attitude { at_s, .. }
+            | Self::Fault { at_s, .. }
+            | Self::Torque { at_s, .. }
+            | Self::OnTime { at_s, .. }
+            | Self::Heater { at_s, .. } => *at_s = t_s,
+        }
+        self
     }
 }
 
@@ -860,7 +909,6 @@ impl Scenario {
     }
 
     fn validate_commands(&self) -> Result<(), ParameterError> {
-        let n = self.thrusters.len();
         let mut last = f64::NEG_INFINITY;
         for (i, c) in self.commands.iter().enumerate() {
             let prefix = format!("commands[{i}]");
@@ -874,37 +922,78 @@ impl Scenario {
                 ));
             }
             last = at;
-            match c {
-                Command::Thrust { thrust_n, .. } => {
-                    per_thruster(&prefix, "thrust_n", thrust_n.len(), n)?;
-                    for (k, f) in thrust_n.iter().enumerate() {
-                        validate::in_range(&prefix, &format!("thrust_n[{k}]"), *f, 0.0, 1.0)?;
-                    }
+            self.validate_command(&prefix, c)?;
+        }
+        Ok(())
+    }
+
+    /// Checks one command's values against this scenario (its thrusters), naming the
+    /// field under `prefix` (`commands[3]` in a scenario, `command` at run time); the time
+    /// is the caller's to check.
+    ///
+    /// # Errors
+    ///
+    /// The first value out of its range, or a list with a length other than one per
+    /// thruster, with its field path.
+    pub fn validate_command(&self, prefix: &str, c: &Command) -> Result<(), ParameterError> {
+        let n = self.thrusters.len();
+        let thruster_index = |thruster: usize| {
+            if thruster < n {
+                return Ok(());
+            }
+            Err(ParameterError::new(
+                validate::path(prefix, "thruster"),
+                thruster,
+                format!("an index into `thrusters`, 0 to {}", n - 1),
+            ))
+        };
+        match c {
+            Command::Thrust { thrust_n, .. } => {
+                per_thruster(prefix, "thrust_n", thrust_n.len(), n)?;
+                for (k, f) in thrust_n.iter().enumerate() {
+                    validate::in_range(prefix, &format!("thrust_n[{k}]"), *f, 0.0, 1.0)?;
                 }
-                Command::Duty { duty, .. } => {
-                    per_thruster(&prefix, "duty", duty.len(), n)?;
-                    for (k, d) in duty.iter().enumerate() {
-                        validate::in_range(&prefix, &format!("duty[{k}]"), *d, 0.0, 1.0)?;
-                    }
+            }
+            Command::Duty { duty, .. } => {
+                per_thruster(prefix, "duty", duty.len(), n)?;
+                for (k, d) in duty.iter().enumerate() {
+                    validate::in_range(prefix, &format!("duty[{k}]"), *d, 0.0, 1.0)?;
                 }
-                Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
-                    for (name, v) in [("roll_deg", roll_deg), ("pitch_deg", pitch_deg), ("yaw_deg", yaw_deg)]
-                    {
-                        validate::in_range(&prefix, name, *v, -360.0, 360.0)?;
-                    }
-                }
-                Command::Fault { thruster, fault, .. } => {
-                    if *thruster >= n {
+            }
+            Command::OnTime { on_time_s, .. } => {
+                per_thruster(prefix, "on_time_s", on_time_s.len(), n)?;
+                let period_s = 1.0 / self.valve.pwm_frequency_hz;
+                for (k, t) in on_time_s.iter().enumerate() {
+                    // (One period, to the round-off of 1 / f_PWM.)
+                    if !(t.is_finite() && (0.0..=period_s * (1.0 + 1e-12)).contains(t)) {
                         return Err(ParameterError::new(
-                            validate::path(&prefix, "thruster"),
-                            thruster,
-                            format!("an index into `thrusters`, 0 to {}", n - 1),
+                            validate::path(prefix, &format!("on_time_s[{k}]")),
+                            t,
+                            format!("in [0, {period_s}] s: at most one PWM period (valve.pwm_frequency_hz)"),
                         ));
                     }
-                    let stroke_m = self
-                        .resolved_thrusters()
-                        .map_or(self.valve.stroke_m, |r| r[*thruster].valve.stroke_m);
-                    fault.validate(&format!("{prefix}.fault"), stroke_m)?;
+                }
+            }
+            Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
+                for (name, v) in [("roll_deg", roll_deg), ("pitch_deg", pitch_deg), ("yaw_deg", yaw_deg)] {
+                    validate::in_range(prefix, name, *v, -360.0, 360.0)?;
+                }
+            }
+            Command::Torque { torque_n_m, .. } => {
+                for (k, m) in torque_n_m.iter().enumerate() {
+                    validate::in_range(prefix, &format!("torque_n_m[{k}]"), *m, -1.0, 1.0)?;
+                }
+            }
+            Command::Fault { thruster, fault, .. } => {
+                thruster_index(*thruster)?;
+                let stroke_m =
+                    self.resolved_thrusters().map_or(self.valve.stroke_m, |r| r[*thruster].valve.stroke_m);
+                fault.validate(&format!("{prefix}.fault"), stroke_m)?;
+            }
+            Command::Heater { thruster, drive, .. } => {
+                thruster_index(*thruster)?;
+                if let Some(d) = drive {
+                    d.validate(&validate::path(prefix, "drive"))?;
                 }
             }
         }

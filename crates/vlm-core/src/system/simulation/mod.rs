@@ -205,6 +205,30 @@ struct ActiveAttitude {
     initial_rad: f64,
 }
 
+/// Who sets the valves' duties: the command level that holds (docs/model.md §8, command
+/// levels).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ValveDrive {
+    /// The PI loops (38) follow the thrust references: of a thrust command, or of the
+    /// allocation of the PD law's torque (attitude command) or of a torque demand.
+    Closed,
+    /// Open loop: each valve's duty, held (duty command).
+    Duty(PerChannel<f64>),
+    /// Open loop: each valve's on-time left, s (on-time command: at most one period, then
+    /// shut).
+    OnTime(PerChannel<f64>),
+}
+
+/// The duty of one PWM period of `period_s` for an on-time left of `left_s`, and the
+/// on-time left after it: the on-time as a fraction of the period (at most 1), then none.
+/// An on-time below 1e-9 of a period is no pulse (it would be a segment of round-off).
+fn on_time_duty(left_s: f64, period_s: f64) -> (f64, f64) {
+    if left_s <= 1e-9 * period_s {
+        return (0.0, 0.0);
+    }
+    ((left_s / period_s).min(1.0), 0.0)
+}
+
 /// The run of one scenario with `C`-component channel vectors ([`Simulation`] picks `C`).
 #[derive(Clone)]
 struct Engine<const C: usize> {
@@ -232,8 +256,10 @@ struct Engine<const C: usize> {
     tank_dry_at_s: Option<f64>,
     next_command: usize,
     attitude_target: Option<Vector4<f64>>,
-    /// Open-loop duties, when a duty command is active.
-    open_loop_duty: Option<PerChannel<f64>>,
+    /// Who sets the valves' duties (the command level that holds).
+    drive: ValveDrive,
+    /// A body torque demand of a torque command, N m (the PD law bypassed).
+    torque_demand: Option<Vector3<f64>>,
     torque_cmd_n_m: Vector3<f64>,
     /// The part of `torque_cmd_n_m` the allocation could not deliver, N m.
     unmet_torque_n_m: Vector3<f64>,
@@ -338,7 +364,8 @@ where
             tank_dry_at_s: None,
             next_command: 0,
             attitude_target: None,
-            open_loop_duty: None,
+            drive: ValveDrive::Closed,
+            torque_demand: None,
             torque_cmd_n_m: Vector3::zeros(),
             unmet_torque_n_m: Vector3::zeros(),
             allocator,
@@ -514,6 +541,35 @@ where
         Ok(())
     }
 
+    /// Gives `command` at run time: it takes effect at the start of the next period (the
+    /// run's time now), after any scheduled command due then, exactly as the same command
+    /// scheduled at this time would (its `at_s` is set to the run's time). The run's
+    /// scenario keeps it in its `commands`.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Scenario`] naming the field under `command` for a value out of
+    /// range or a list of the wrong length; [`SimulationError::Request`] once the run has
+    /// finished. The run is unchanged then.
+    pub fn command(&mut self, command: Command) -> Result<(), SimulationError> {
+        let t = self.time_s();
+        if self.finished() {
+            return Err(SimulationError::Request {
+                time_s: t,
+                message: "the run has finished: a command has no period left to act in".to_owned(),
+            });
+        }
+        self.scenario.validate_command("command", &command).map_err(ScenarioError::from)?;
+        let tol = 1e-9 / self.f_pwm_hz;
+        let commands = &mut self.scenario.commands;
+        let mut at = self.next_command;
+        while commands.get(at).is_some_and(|c| c.at_s() <= t + tol) {
+            at += 1;
+        }
+        commands.insert(at, command.at(t));
+        Ok(())
+    }
+
     /// The PWM period, s.
     pub fn period_s(&self) -> f64 {
         1.0 / self.f_pwm_hz
@@ -550,6 +606,11 @@ where
             let ac = &self.scenario.attitude_control;
             self.torque_cmd_n_m = ac.gains.torque(&q, &target, &w);
             self.allocate();
+        } else if let Some(torque) = self.torque_demand
+            && k.is_multiple_of(u64::from(self.scenario.attitude_control.period_divider))
+        {
+            self.torque_cmd_n_m = torque;
+            self.allocate();
         }
         // Sampled heater controllers: the command held over the period.
         for c in 0..self.n {
@@ -566,9 +627,18 @@ where
         let thrust = self.model.thrusts_n(&self.y);
         let p_tank = self.model.tank_pressure_pa(&self.y);
         for c in 0..self.n {
-            if let Some(d) = self.open_loop_duty {
-                self.channels[c].duty = d[c];
-                continue;
+            match &mut self.drive {
+                ValveDrive::Closed => {}
+                ValveDrive::Duty(d) => {
+                    self.channels[c].duty = d[c];
+                    continue;
+                }
+                ValveDrive::OnTime(left_s) => {
+                    let (duty, left) = on_time_duty(left_s[c], period_s);
+                    left_s[c] = left;
+                    self.channels[c].duty = duty;
+                    continue;
+                }
             }
             let nominal = &self.nominal[c];
             let supply = nominal.valve.params().supply_voltage_v;
@@ -968,6 +1038,18 @@ impl Simulation {
     /// times), in the past or after the end, before any step; as [`Self::run`].
     pub fn advance_to(&mut self, t_s: f64, observer: &mut dyn Observer) -> Result<(), SimulationError> {
         each!(&mut self.inner, e => e.advance_to(t_s, observer))
+    }
+
+    /// Gives `command` at run time, taking effect at the start of the next period exactly as
+    /// the same command scheduled at the run's time now would (docs/model.md §8, command
+    /// levels).
+    ///
+    /// # Errors
+    ///
+    /// [`SimulationError::Scenario`] naming the field under `command` for a bad value;
+    /// [`SimulationError::Request`] once the run has finished.
+    pub fn command(&mut self, command: Command) -> Result<(), SimulationError> {
+        each!(&mut self.inner, e => e.command(command))
     }
 
     /// The PWM period, s: the step of [`Self::step`] and the grid of [`Self::advance_to`].
