@@ -9,6 +9,10 @@
    rtol 1e-8: ``scipy.integrate.solve_ivp`` (Radau, LSODA) on ``vlm.ChannelModel.rhs``
    against vlm's own integration of the same channel (``ChannelModel.integrate``, DOPRI5
    in Rust), wall time and delivered mass.
+4. ``stepping``: the paper scenario stepped from Python one PWM period at a time
+   (``vlm.Simulation.step``), reading one sample per period (``sim.sample``), against
+   ``vlm.simulate`` of the same scenario (median of 3): the API's cost beside the physics
+   (issue 23 asks for at least half ``simulate``'s speed).
 
 Run: ``.venv/bin/python benches/python/bench_python.py`` (``make bench`` installs the
 module from a release build first; numbers depend on the build profile, see
@@ -105,6 +109,30 @@ def scipy_bench(repeats: int) -> None:
               f"({t_s / t_vlm:.0f}x vlm) | mass rel. diff {abs(m_s / m_vlm - 1):.1e} |")
 
 
+def stepping_bench(duration_s: float, repeats: int) -> None:
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": duration_s})
+
+    def stepped() -> None:
+        sim = vlm.Simulation(sc)
+        while not sim.finished:
+            sim.step()
+            assert sim.sample is not None
+
+    def timed(f: object) -> float:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            f()  # type: ignore[operator]
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times)
+
+    t_sim = timed(lambda: vlm.simulate(sc))
+    t_step = timed(stepped)
+    print(f"| paper scenario {duration_s:g} s: vlm.simulate | {t_sim:.3f} s | {duration_s / t_sim:.0f}x real time |")
+    print(f"| same, stepped from Python, one sample read per period | {t_step:.3f} s | "
+          f"{t_sim / t_step:.2f} of simulate's speed |")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, 2 fast ones of 2 s, no repetitions")
@@ -114,3 +142,4 @@ if __name__ == "__main__":
     sweep_bench(runs=32 if args.quick else 256, repeats=1 if args.quick else 3)
     fast_sweep_bench(variants=2 if args.quick else 12, duration_s=2.0 if args.quick else 200.0, repeats=1 if args.quick else 3)
     scipy_bench(repeats=1 if args.quick else 3)
+    stepping_bench(duration_s=2.0 if args.quick else 60.0, repeats=1 if args.quick else 3)

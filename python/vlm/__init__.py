@@ -33,6 +33,8 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
 - :class:`ChannelModel`: one valve + thruster channel (``state_names``,
   ``initial_state()``, ``rhs(t, y, voltage_v, tank_pressure_pa)``) for SciPy and control
   design.
+- :func:`attitude_matrices`: the rigid body's inertia and the layout's torque matrix ``B``
+  of eq. (9) (for an attitude controller or allocation of your own).
 - :func:`linearize`: A, B, C, D of a scenario's plant about an operating point
   (:class:`LinearModel`, ``.to_control()`` / ``.to_scipy()``): one channel across the PWM
   (the period map of :class:`PeriodMap`, discrete) or the attitude (continuous).
@@ -77,6 +79,7 @@ from vlm._vlm import (
     SimulationError,
     VlmError,
     __version__,
+    attitude_matrices,
     nozzle,
     required_heater_power,
     simulate,
@@ -96,6 +99,7 @@ __all__ = [
     "SimulationError",
     "VlmError",
     "__version__",
+    "attitude_matrices",
     "basilisk",
     "linearize",
     "measured",

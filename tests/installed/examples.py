@@ -24,6 +24,7 @@ RUNS: dict[str, tuple[list[str], list[str]]] = {
     "energy_figure.py": (["--duration", "5", "--out", "energy.png"], ["energy.png"]),
     "monte_carlo_dispersion.py": (["--runs", "8", "--duration", "20", "--plot", "dispersion.png"], ["dispersion.png"]),
     # 200 s: the thrust phase and the first slew, so that every figure has data.
+    "python_controller.py": (["--duration", "5", "--out", "controller.png"], ["controller.png"]),
     "paper_figures.py": (["--out", "figures", "--duration", "200"], ["figures/fig7_thrust_isp_propellant.png", "figures/fig8_attitude.png"]),
 }
 

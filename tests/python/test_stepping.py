@@ -4,8 +4,11 @@ cannot do with a message that says why."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -163,3 +166,34 @@ def test_a_bad_command_names_its_field() -> None:
     sim.advance_to(0.05)
     with pytest.raises(ValueError, match="has finished"):
         sim.command("duty", duty=[0.5] * 4)
+
+
+def load_example(name: str) -> Any:
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_python_pd_at_the_torque_level_reproduces_the_built_in_controller() -> None:
+    # Issue 23 item 5. Truth: vlm's own PD law (37) and allocation on the same slew; the
+    # example's numpy PD computes the same torque (the same operations), and vlm allocates it.
+    ex = load_example("python_controller")
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": 5.0})
+    builtin, ours = ex.fly(sc, "builtin"), ex.fly(sc, "torque")
+    np.testing.assert_array_equal(ours.t, builtin.t)
+    # Everything the propulsion and the body do. Measured: equal bit for bit (the example sums
+    # |q|^2 in the order vlm's build does). Limit: the integrator's rtol, 1e-6 of each
+    # signal's range, since a torque one ulp off (another summation order: measured 4e-8 of
+    # the torque's range after 5 s) moves the adaptive steps, whose results agree to the
+    # tolerance they are computed to. The target and error signals differ by design: at the
+    # torque level vlm has no target.
+    rtol = float(sc.get("integrator.rtol"))
+    for name, values in builtin.signals.items():
+        if "target" in name or "error_deg" in name or "unmet" in name:
+            continue
+        scale = max(float(np.max(np.abs(values))), 1e-300)
+        assert float(np.max(np.abs(ours.signals[name] - values))) <= rtol * scale, name
+    assert abs(ours.summary["total_impulse_n_s"] / builtin.summary["total_impulse_n_s"] - 1) <= rtol

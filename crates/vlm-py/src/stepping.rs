@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use pyo3::exceptions::PyUserWarning;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyString};
 use serde_json::Value;
 use vlm_core::scenario::Command;
 use vlm_core::system::{CheckedScenario, Simulation};
@@ -25,6 +25,9 @@ use crate::scenario::PyScenario;
 pub struct PySimulation {
     sim: Simulation,
     recording: Recording,
+    /// The signal names as Python strings, made once (a sample read every period would
+    /// otherwise make them again each time).
+    names: Vec<Py<PyString>>,
     /// Wall time spent stepping so far, s.
     wall_s: f64,
 }
@@ -66,13 +69,24 @@ impl PySimulation {
         }
         let recording = Recording::new(&sc)?;
         let sim = Simulation::new(&checked).map_err(RunError::from)?;
-        Ok(Self { sim, recording, wall_s: 0.0 })
+        let names = recording.names().iter().map(|n| PyString::intern(py, n).unbind()).collect();
+        Ok(Self { sim, recording, names, wall_s: 0.0 })
     }
 
     /// Advances one PWM period (`period_s`). Raises `ValueError` once the run has finished,
     /// `SimulationError` on a numerical failure.
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
-        self.advance(py, |sim, recording, cancel| Ok(sim.step(&mut recording.observer(cancel))?))
+        // One period is short: the GIL is released for it on this thread (no worker thread,
+        // whose start would cost more than the period; Ctrl-C is seen between two calls).
+        let start = Instant::now();
+        let (sim, recording) = (&mut self.sim, &mut self.recording);
+        let result = py.detach(|| {
+            let cancel = AtomicBool::new(false);
+            sim.step(&mut recording.observer(&cancel)).map_err(RunError::from)?;
+            recording.check()
+        });
+        self.wall_s += start.elapsed().as_secs_f64();
+        Ok(result?)
     }
 
     /// Advances to `t_s`, a time on the PWM grid (`k * period_s`, or the run's end) at or
@@ -175,8 +189,8 @@ impl PySimulation {
         let Some((t, row)) = self.recording.last() else { return Ok(None) };
         let out = PyDict::new(py);
         out.set_item("time_s", t)?;
-        for (name, v) in self.recording.names().iter().zip(row) {
-            out.set_item(name, *v)?;
+        for (name, v) in self.names.iter().zip(row) {
+            out.set_item(name.bind(py), *v)?;
         }
         Ok(Some(out))
     }
