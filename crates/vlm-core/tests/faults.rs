@@ -5,24 +5,10 @@
 
 use vlm_core::faults::Fault;
 use vlm_core::scenario::{Command, Scenario};
-use vlm_core::system::simulation::Observer;
 use vlm_core::system::{Sample, Simulation};
 
-/// Keeps every sample and event.
-#[derive(Default)]
-struct Keep {
-    samples: Vec<Sample>,
-    events: Vec<(f64, String)>,
-}
-
-impl Observer for Keep {
-    fn sample(&mut self, s: &Sample) {
-        self.samples.push(*s);
-    }
-    fn event(&mut self, t: f64, m: &str) {
-        self.events.push((t, m.to_owned()));
-    }
-}
+mod keep;
+use keep::Keep;
 
 fn run(sc: &Scenario) -> Keep {
     let mut sim = Simulation::try_from(sc).expect("valid");

@@ -3,23 +3,10 @@
 //! bit (the truth: the same scenario run in one call), and refuses what it cannot do.
 
 use vlm_core::scenario::{Command, Scenario};
-use vlm_core::system::simulation::Observer;
-use vlm_core::system::{RunSummary, Sample, Simulation, SimulationError};
+use vlm_core::system::{RunSummary, Simulation, SimulationError};
 
-#[derive(Default)]
-struct Keep {
-    samples: Vec<Sample>,
-    events: Vec<(f64, String)>,
-}
-
-impl Observer for Keep {
-    fn sample(&mut self, sample: &Sample) {
-        self.samples.push(*sample);
-    }
-    fn event(&mut self, time_s: f64, message: &str) {
-        self.events.push((time_s, message.to_owned()));
-    }
-}
+mod keep;
+use keep::Keep;
 
 fn without_wall_time(s: &RunSummary) -> serde_json::Value {
     let mut v = serde_json::to_value(s).unwrap();
@@ -73,11 +60,16 @@ fn advance_to_grid_times_is_the_same_run() {
     assert_eq!(without_wall_time(&sim.summary(0.0)), without_wall_time(&reference));
 }
 
+/// The paper's run of `duration_s`, at t = 0.
+fn paper_run(duration_s: f64) -> Simulation {
+    let mut s = Scenario::paper();
+    s.duration_s = duration_s;
+    Simulation::try_from(&s).unwrap()
+}
+
 #[test]
 fn a_request_off_the_grid_in_the_past_or_after_the_end_is_refused_before_any_step() {
-    let mut s = Scenario::paper();
-    s.duration_s = 0.1;
-    let mut sim = Simulation::try_from(&s).unwrap();
+    let mut sim = paper_run(0.1);
     let mut keep = Keep::default();
     let e = sim.advance_to(0.0125, &mut keep).unwrap_err().to_string();
     assert!(
@@ -99,9 +91,7 @@ fn a_request_off_the_grid_in_the_past_or_after_the_end_is_refused_before_any_ste
 #[test]
 fn a_duration_off_the_grid_ends_on_the_duration() {
     // 0.0123 s is 2.46 periods: the grid is 0, 5 ms, 10 ms and the end.
-    let mut s = Scenario::paper();
-    s.duration_s = 0.0123;
-    let mut sim = Simulation::try_from(&s).unwrap();
+    let mut sim = paper_run(0.0123);
     let mut keep = Keep::default();
     sim.advance_to(0.01, &mut keep).unwrap();
     let e = sim.advance_to(0.012, &mut keep).unwrap_err().to_string();

@@ -251,6 +251,23 @@ impl PyRun {
     }
 }
 
+/// `scenario` checked for a run, with a `UserWarning` issued for each of its warnings
+/// (`Scenario.warnings()`: valid values that will give wrong results).
+///
+/// # Errors
+///
+/// `ScenarioError` for a scenario that fails the check; an exception a warning filter
+/// raises.
+pub fn checked_with_warnings(py: Python<'_>, scenario: Scenario) -> PyResult<CheckedScenario> {
+    let checked = CheckedScenario::new(scenario).map_err(RunError::from)?;
+    let user_warning = py.get_type::<PyUserWarning>();
+    for w in checked.warnings() {
+        let message = CString::new(w.to_string()).unwrap_or_default();
+        PyErr::warn(py, &user_warning, &message, 1)?;
+    }
+    Ok(checked)
+}
+
 /// `log_rate_hz` of `vlm.simulate`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LogRate {
@@ -326,12 +343,8 @@ impl LogRate {
 pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<PyRun> {
     let mut sc = scenario.get().inner.clone();
     log_rate_hz.apply(&mut sc)?;
-    let checked = CheckedScenario::new(sc.clone()).map_err(RunError::from)?;
+    let checked = checked_with_warnings(py, sc.clone())?;
     let user_warning = py.get_type::<PyUserWarning>();
-    for w in checked.warnings() {
-        let message = CString::new(w.to_string()).unwrap_or_default();
-        PyErr::warn(py, &user_warning, &message, 1)?;
-    }
     let (recording, summary) = interrupt::run(py, move |cancel| record(&checked, cancel))??;
     if let Some(w) = summary.fast.as_ref().and_then(|f| f.contract_warning(summary.total_impulse_n_s)) {
         let message = CString::new(w).unwrap_or_default();
@@ -344,18 +357,8 @@ pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: L
 /// test that the log, the signals and the core agree field for field).
 #[pyfunction]
 pub fn _sample_parts(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    use vlm_core::system::{
-        AttitudeSample, FieldDoc, SamplePart, TankSample, ThrusterSample, TotalsSample, ValveSample,
-    };
     let out = PyDict::new(py);
-    let parts: [(&str, &[FieldDoc]); 5] = [
-        ("tank", TankSample::FIELDS),
-        ("thruster", ThrusterSample::FIELDS),
-        ("valve", ValveSample::FIELDS),
-        ("attitude", AttitudeSample::FIELDS),
-        ("totals", TotalsSample::FIELDS),
-    ];
-    for (part, fields) in parts {
+    for (part, fields) in vlm_core::system::sample::PARTS {
         let list: Vec<(&str, String)> = fields.iter().map(|f| (f.name, f.description())).collect();
         out.set_item(part, list)?;
     }

@@ -1,21 +1,19 @@
 //! `vlm.Simulation`: a run that its caller advances, PWM period by PWM period, reading its
 //! state and samples in between (the core's `Simulation::step` / `advance_to`).
 
-use std::ffi::CString;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use pyo3::exceptions::PyUserWarning;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use serde_json::Value;
 use vlm_core::scenario::Command;
-use vlm_core::system::{CheckedScenario, Simulation};
+use vlm_core::system::Simulation;
 
 use crate::errors::RunError;
 use crate::interrupt;
 use crate::json;
-use crate::run::{LogRate, PyRun, Recording, summary_dict};
+use crate::run::{LogRate, PyRun, Recording, checked_with_warnings, summary_dict};
 use crate::scenario::PyScenario;
 
 /// A run advanced by its caller: `step()` (one PWM period) or `advance_to(t_s)` (to a time
@@ -61,12 +59,7 @@ impl PySimulation {
     fn new(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<Self> {
         let mut sc = scenario.get().inner.clone();
         log_rate_hz.apply(&mut sc)?;
-        let checked = CheckedScenario::new(sc.clone()).map_err(RunError::from)?;
-        let user_warning = py.get_type::<PyUserWarning>();
-        for w in checked.warnings() {
-            let message = CString::new(w.to_string()).unwrap_or_default();
-            PyErr::warn(py, &user_warning, &message, 1)?;
-        }
+        let checked = checked_with_warnings(py, sc.clone())?;
         let recording = Recording::new(&sc)?;
         let sim = Simulation::new(&checked).map_err(RunError::from)?;
         let names = recording.names().iter().map(|n| PyString::intern(py, n).unbind()).collect();

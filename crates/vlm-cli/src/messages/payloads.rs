@@ -83,7 +83,7 @@ pub fn control(s: &Sample) -> ControlMsg {
 }
 
 /// A value serialised with every float rounded by [`r`] (at any depth: fields, array
-/// elements, options).
+/// elements, options; a map is an error).
 #[derive(Debug, Clone, Copy)]
 pub struct Rounded<'a, T: ?Sized>(pub &'a T);
 
@@ -131,7 +131,7 @@ impl<S: ser::Serializer> ser::Serializer for Rounding<S> {
     type SerializeTuple = Wrap<S::SerializeTuple>;
     type SerializeTupleStruct = Wrap<S::SerializeTupleStruct>;
     type SerializeTupleVariant = Wrap<S::SerializeTupleVariant>;
-    type SerializeMap = Wrap<S::SerializeMap>;
+    type SerializeMap = ser::Impossible<S::Ok, S::Error>;
     type SerializeStruct = Wrap<S::SerializeStruct>;
     type SerializeStructVariant = Wrap<S::SerializeStructVariant>;
 
@@ -212,8 +212,9 @@ impl<S: ser::Serializer> ser::Serializer for Rounding<S> {
     ) -> Result<Self::SerializeTupleVariant, S::Error> {
         self.0.serialize_tuple_variant(name, index, variant, len).map(Wrap)
     }
-    fn serialize_map(self, len: Option<usize>) -> Result<Self::SerializeMap, S::Error> {
-        self.0.serialize_map(len).map(Wrap)
+    fn serialize_map(self, _len: Option<usize>) -> Result<Self::SerializeMap, S::Error> {
+        // No sample part has a map; a message with one would log unrounded floats.
+        Err(ser::Error::custom("a map in a logged message: not rounded (the sample parts have none)"))
     }
     fn serialize_struct(self, name: &'static str, len: usize) -> Result<Self::SerializeStruct, S::Error> {
         self.0.serialize_struct(name, len).map(Wrap)
@@ -253,20 +254,6 @@ wrap_compound!(SerializeTupleStruct, serialize_field);
 wrap_compound!(SerializeTupleVariant, serialize_field);
 wrap_compound!(SerializeStruct, serialize_field, &'static str);
 wrap_compound!(SerializeStructVariant, serialize_field, &'static str);
-
-impl<C: ser::SerializeMap> ser::SerializeMap for Wrap<C> {
-    type Ok = C::Ok;
-    type Error = C::Error;
-    fn serialize_key<T: ?Sized + Serialize>(&mut self, key: &T) -> Result<(), C::Error> {
-        self.0.serialize_key(key)
-    }
-    fn serialize_value<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), C::Error> {
-        self.0.serialize_value(&Rounded(value))
-    }
-    fn end(self) -> Result<C::Ok, C::Error> {
-        self.0.end()
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -245,32 +245,32 @@ pub enum Command {
     },
 }
 
+/// `$body` with `$at` bound to the `at_s` of whichever kind `$command` is (the one list of
+/// the kinds for both accessors).
+macro_rules! with_at_s {
+    ($command:expr, $at:ident => $body:expr) => {
+        match $command {
+            Command::Thrust { at_s: $at, .. }
+            | Command::Duty { at_s: $at, .. }
+            | Command::Attitude { at_s: $at, .. }
+            | Command::Fault { at_s: $at, .. }
+            | Command::Torque { at_s: $at, .. }
+            | Command::OnTime { at_s: $at, .. }
+            | Command::Heater { at_s: $at, .. } => $body,
+        }
+    };
+}
+
 impl Command {
     /// Start time, s.
     pub fn at_s(&self) -> f64 {
-        match *self {
-            Self::Thrust { at_s, .. }
-            | Self::Duty { at_s, .. }
-            | Self::Attitude { at_s, .. }
-            | Self::Fault { at_s, .. }
-            | Self::Torque { at_s, .. }
-            | Self::OnTime { at_s, .. }
-            | Self::Heater { at_s, .. } => at_s,
-        }
+        with_at_s!(self, at => *at)
     }
 
-    /// The same command at time `at_s`.
+    /// The same command at time `t_s`.
     #[must_use]
     pub fn at(mut self, t_s: f64) -> Self {
-        match &mut self {
-            Self::Thrust { at_s, .. }
-            | Self::Duty { at_s, .. }
-            | Self::Attitude { at_s, .. }
-            | Self::Fault { at_s, .. }
-            | Self::Torque { at_s, .. }
-            | Self::OnTime { at_s, .. }
-            | Self::Heater { at_s, .. } => *at_s = t_s,
-        }
+        with_at_s!(&mut self, at => *at = t_s);
         self
     }
 }

@@ -229,20 +229,19 @@ impl Sample {
     }
 }
 
+/// Every part's fields, by part name (`tank`, `thruster`, `valve`, `attitude`, `totals`).
+pub const PARTS: [(&str, &[FieldDoc]); 5] = [
+    ("tank", TankSample::FIELDS),
+    ("thruster", ThrusterSample::FIELDS),
+    ("valve", ValveSample::FIELDS),
+    ("attitude", AttitudeSample::FIELDS),
+    ("totals", TotalsSample::FIELDS),
+];
+
 /// The description of a sample field by name, from whichever part has it (the names are
 /// unique across the parts; see the test).
 pub fn describe(field: &str) -> Option<String> {
-    [
-        TankSample::FIELDS,
-        ThrusterSample::FIELDS,
-        ValveSample::FIELDS,
-        AttitudeSample::FIELDS,
-        TotalsSample::FIELDS,
-    ]
-    .into_iter()
-    .flatten()
-    .find(|f| f.name == field)
-    .map(FieldDoc::description)
+    PARTS.iter().flat_map(|(_, fields)| fields.iter()).find(|f| f.name == field).map(FieldDoc::description)
 }
 
 #[cfg(test)]
@@ -272,17 +271,8 @@ mod tests {
 
     #[test]
     fn field_names_are_unique_across_the_parts() {
-        let mut names: Vec<&str> = [
-            TankSample::FIELDS,
-            ThrusterSample::FIELDS,
-            ValveSample::FIELDS,
-            AttitudeSample::FIELDS,
-            TotalsSample::FIELDS,
-        ]
-        .into_iter()
-        .flatten()
-        .map(|f| f.name)
-        .collect();
+        let mut names: Vec<&str> =
+            PARTS.iter().flat_map(|(_, fields)| fields.iter()).map(|f| f.name).collect();
         let n = names.len();
         names.sort_unstable();
         names.dedup();
