@@ -36,7 +36,13 @@ EULER = ("roll", "pitch", "yaw")
 
 
 def core_parts() -> dict[str, list[tuple[str, str]]]:
-    return _vlm._sample_parts()
+    """`{part: [(field, description)]}`."""
+    return {part: [(name, doc) for name, _, doc in fields] for part, fields in _vlm._sample_parts().items()}
+
+
+def core_lengths() -> dict[str, int]:
+    """How many numbers each field holds."""
+    return {name: n for fields in _vlm._sample_parts().values() for name, n, _ in fields}
 
 
 def log_schemas(tmp_path: Path, thrusters: int) -> dict[str, dict[str, Any]]:
@@ -84,14 +90,17 @@ def expected_signals(parts: dict[str, list[tuple[str, str]]], thrusters: int) ->
         comps = EULER if "euler" in name else COMPONENTS[shape]
         return [f"{prefix}{name}.{c}" for c in comps]
 
-    shapes = {"quaternion": 4, "target_quaternion": 4}
-    names = [f"tank.{n}" for n, _ in parts["tank"]]
+    lengths = core_lengths()
+
+    def part(prefix: str, fields: list[tuple[str, str]]) -> list[str]:
+        return [leaf for n, _ in fields for leaf in leaves(prefix, n, lengths[n])]
+
+    names = part("tank.", parts["tank"])
     for c in range(thrusters):
-        names += [f"thruster{c}.{n}" for n, _ in parts["thruster"]]
-        names += [f"valve{c}.{n}" for n, _ in parts["valve"]]
-    for n, _ in parts["attitude"]:
-        names += leaves("attitude.", n, 1 if n == "error_deg" else shapes.get(n, 3))
-    names += [n for n, _ in parts["totals"]]
+        names += part(f"thruster{c}.", parts["thruster"])
+        names += part(f"valve{c}.", parts["valve"])
+    names += part("attitude.", parts["attitude"])
+    names += part("", parts["totals"])
     return names
 
 
@@ -107,7 +116,8 @@ def test_signals_are_the_core_fields_described_as_the_core_describes_them() -> N
         run = vlm.simulate(vlm.Scenario.from_json(json.dumps(doc)))
         assert list(run.signals) == expected_signals(parts, thrusters)
         for name in run.signals:
-            field = name.split(".")[1] if name.count(".") >= 1 else name
+            top = name.split(".")[0]
+            field = name.split(".")[1] if top.startswith(("tank", "thruster", "valve", "attitude")) else top
             assert run.describe(name) == core[field], name
 
 

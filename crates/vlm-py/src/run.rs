@@ -353,13 +353,14 @@ pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: L
     recording.to_run(py, &summary, sc)
 }
 
-/// The core's sample parts and their fields, `{part: [(field, description), ...]}` (for the
-/// test that the log, the signals and the core agree field for field).
+/// The core's sample parts and their fields, `{part: [(field, numbers, description), ...]}`
+/// (for the test that the log, the signals and the core agree field for field).
 #[pyfunction]
 pub fn _sample_parts(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
     for (part, fields) in vlm_core::system::sample::PARTS {
-        let list: Vec<(&str, String)> = fields.iter().map(|f| (f.name, f.description())).collect();
+        let list: Vec<(&str, usize, String)> =
+            fields.iter().map(|f| (f.name, f.len, f.description())).collect();
         out.set_item(part, list)?;
     }
     Ok(out)

@@ -102,7 +102,7 @@ impl Totals {
     }
 }
 
-/// Means over `[start, end]` of the four thrusters together, from the integrated totals.
+/// Means over `[start, end]` of every thruster together, from the integrated totals.
 fn window_values(start: Option<Totals>, end: Totals) -> [f64; 5] {
     let Some(a) = start else { return [f64::NAN; 5] };
     let dt = end.time_s - a.time_s;
@@ -235,7 +235,7 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 ///   that give wrong results, e.g. an unstable RK4 step; the run goes ahead, and no
 ///   Python warning is issued per variant);
 /// - with `window_start_s`: `window.start_s` (the first PWM period boundary at or after it),
-///   and the means from there to the end of the run of the four thrusters together:
+///   and the means from there to the end of the run of every thruster together:
 ///   `window.thrust_n`, `window.specific_impulse_s` (impulse / (expelled mass g0)),
 ///   `window.nozzle_mass_flow_kg_s` and `window.valve_mass_flow_kg_s` (the tank's outflow),
 ///   computed from the integrated impulse and masses (exact, not sampled).

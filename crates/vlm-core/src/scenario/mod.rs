@@ -165,6 +165,27 @@ fn same_shape(
     }
 }
 
+/// Whose body the thrusters push.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BodyModel {
+    /// vlm's rigid body (8): attitude dynamics and the attitude controller (37).
+    #[default]
+    Rigid,
+    /// Another simulator's body: vlm integrates the tank, valves, chambers and chips only;
+    /// the attitude stays at `initial` (no dynamics, no attitude controller), and each sample
+    /// gives every thruster's force and torque and the exact impulse so far, for the other
+    /// simulator's body to take.
+    External,
+}
+
+impl BodyModel {
+    /// Whether this is vlm's own rigid body.
+    pub fn is_rigid(&self) -> bool {
+        *self == Self::Rigid
+    }
+}
+
 /// One timed command; each holds until the next.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -525,6 +546,10 @@ pub struct Scenario {
     pub thruster: ThrusterParams,
     /// The spacecraft.
     pub spacecraft: RigidBodyParams,
+    /// Whose body the thrusters push: vlm's rigid body (`rigid`, the default), or another
+    /// simulator's (`external`: the propulsion alone, docs/model.md §9, propulsion-only mode).
+    #[serde(default, skip_serializing_if = "BodyModel::is_rigid")]
+    pub body: BodyModel,
     /// The thrusters (1 to 16): where each sits and points, and what it overrides of the
     /// shared `valve`, `thruster` and `heater_drive`. All draw from the one tank.
     pub thrusters: Vec<ThrusterSpec>,
@@ -568,6 +593,7 @@ impl Scenario {
             valve: ValveParams::default(),
             thruster: ThrusterParams::default(),
             spacecraft: RigidBodyParams::default(),
+            body: BodyModel::Rigid,
             thrusters: paper_thrusters(),
             heater_drive: HeaterDrive::default(),
             valve_control: ThrustPiParams::default(),
@@ -699,6 +725,7 @@ impl Scenario {
         }
         validate::in_range("initial", "chip_temperature_k", ini.chip_temperature_k, 200.0, 1000.0)?;
         self.validate_commands()?;
+        self.validate_body()?;
         let ip = &self.integrator;
         validate::in_range("integrator", "rtol", ip.rtol, 1e-13, 1e-1)?;
         validate::in_range("integrator", "atol_scale", ip.atol_scale, 1e-6, 1e6)?;
@@ -927,6 +954,32 @@ impl Scenario {
         Ok(())
     }
 
+    /// With `body = "external"`: no initial rate (there are no dynamics to carry it), and
+    /// partitioned stepping (the coupled integrator's error control spans the attitude,
+    /// which would move the propulsion's steps). Attitude commands are refused with the
+    /// commands ([`Self::validate_command`]).
+    fn validate_body(&self) -> Result<(), ParameterError> {
+        if self.body.is_rigid() {
+            return Ok(());
+        }
+        let why = "body = \"external\" has no attitude dynamics";
+        if let Some(k) = self.initial.rate_rad_s.iter().position(|w| *w != 0.0) {
+            return Err(ParameterError::new(
+                format!("initial.rate_rad_s[{k}]"),
+                self.initial.rate_rad_s[k],
+                format!("0: {why}"),
+            ));
+        }
+        if self.integrator.coupling == Coupling::Coupled {
+            return Err(ParameterError::new(
+                "integrator.coupling",
+                "coupled",
+                "\"partitioned\" with body = \"external\" (the coupled integrator's error control spans the attitude)",
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks one command's values against this scenario (its thrusters), naming the
     /// field under `prefix` (`commands[3]` in a scenario, `command` at run time); the time
     /// is the caller's to check.
@@ -973,6 +1026,14 @@ impl Scenario {
                         ));
                     }
                 }
+            }
+            Command::Attitude { .. } if !self.body.is_rigid() => {
+                return Err(ParameterError::new(
+                    validate::path(prefix, "kind"),
+                    "attitude",
+                    "a command the propulsion takes (torque, thrust, duty, on_time, heater, fault): \
+                     body = \"external\" has no attitude controller",
+                ));
             }
             Command::Attitude { roll_deg, pitch_deg, yaw_deg, .. } => {
                 for (name, v) in [("roll_deg", roll_deg), ("pitch_deg", pitch_deg), ("yaw_deg", yaw_deg)] {

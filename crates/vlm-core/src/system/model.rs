@@ -448,6 +448,21 @@ impl Model {
             s.totals.total_electrical_power_w =
                 s.channel_samples[..n].iter().map(|c| c.thruster.heater_power_w + c.valve.coil_power_w).sum();
             s.totals.total_impulse_n_s = (0..n).map(|c| y[lay.impulse(c)]).sum();
+            let (mut force, mut linear, mut angular) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+            for (c, m) in self.mountings.iter().enumerate().take(n) {
+                let th = &mut s.channel_samples[c].thruster;
+                let impulse = y[lay.impulse(c)];
+                let f = m.direction * th.thrust_n;
+                th.force_n = f.into();
+                th.torque_about_cm_n_m = (m.torque_arm_m * th.thrust_n).into();
+                th.impulse_n_s = impulse;
+                force += f;
+                linear += m.direction * impulse;
+                angular += m.torque_arm_m * impulse;
+            }
+            s.totals.total_force_n = force.into();
+            s.totals.total_impulse_vector_n_s = linear.into();
+            s.totals.total_angular_impulse_n_m_s = angular.into();
             s.totals.propellant_expelled_kg = (0..n).map(|c| y[lay.expelled(c)]).sum();
             s.totals.mean_specific_impulse_s = if s.totals.propellant_expelled_kg > 0.0 {
                 s.totals.total_impulse_n_s

@@ -11,11 +11,14 @@ use serde::ser::SerializeStruct;
 
 use super::model::MAX_THRUSTERS;
 
-/// A field of a sample part: its name (SI unit in the name) and its description.
+/// A field of a sample part: its name (SI unit in the name), how many numbers it holds and
+/// its description.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FieldDoc {
     /// The field's name, as serialised.
     pub name: &'static str,
+    /// How many numbers: 1 for a number, `N` for an array of `N`.
+    pub len: usize,
     /// The doc comment's text (leading spaces of each line included; see
     /// [`Self::description`]).
     doc: &'static str,
@@ -26,6 +29,20 @@ impl FieldDoc {
     pub fn description(&self) -> String {
         self.doc.split_whitespace().collect::<Vec<_>>().join(" ")
     }
+}
+
+/// How many numbers a field type holds.
+pub trait FieldLen {
+    /// 1 for a number, `N` for an array of `N`.
+    const LEN: usize;
+}
+
+impl FieldLen for f64 {
+    const LEN: usize = 1;
+}
+
+impl<const N: usize> FieldLen for [f64; N] {
+    const LEN: usize = N;
 }
 
 /// A part of a [`Sample`]: a flat struct of numbers and fixed-size arrays of numbers.
@@ -59,7 +76,11 @@ macro_rules! sample_part {
 
         impl SamplePart for $name {
             const FIELDS: &'static [FieldDoc] =
-                &[$(FieldDoc { name: stringify!($field), doc: concat!($($doc),+) }),+];
+                &[$(FieldDoc {
+                    name: stringify!($field),
+                    len: <$ty as FieldLen>::LEN,
+                    doc: concat!($($doc),+),
+                }),+];
 
             fn serialize_fields<S: SerializeStruct>(&self, st: &mut S) -> Result<(), S::Error> {
                 $( st.serialize_field(stringify!($field), &self.$field)?; )+
@@ -112,6 +133,13 @@ sample_part! {
         pub chamber_liquid_kg: f64,
         /// Vapour mass in the chamber, kg.
         pub chamber_vapour_kg: f64,
+        /// Force of the thrust on the body, `F e` along the thruster's direction, body axes, N.
+        pub force_n: [f64; 3],
+        /// Torque of the thrust about the centre of mass, `(d x e) F`, eq. (9), body axes, N m.
+        pub torque_about_cm_n_m: [f64; 3],
+        /// Impulse of this thruster so far, the integral of `F` (the integrator's quadrature:
+        /// exact over any interval, the difference of two samples), N s.
+        pub impulse_n_s: f64,
     }
 }
 
@@ -176,6 +204,14 @@ sample_part! {
         pub mean_specific_impulse_s: f64,
         /// Electrical power of every heater and valve coil at this instant, W.
         pub total_electrical_power_w: f64,
+        /// Sum of the thrusters' forces on the body, body axes, N.
+        pub total_force_n: [f64; 3],
+        /// Linear impulse so far, the sum of `e ∫F dt` (exact: the quadratures), body axes,
+        /// N s; the difference of two samples is what a body takes over that interval.
+        pub total_impulse_vector_n_s: [f64; 3],
+        /// Angular impulse about the centre of mass so far, the sum of `(d x e) ∫F dt`
+        /// (exact), body axes, N m s.
+        pub total_angular_impulse_n_m_s: [f64; 3],
     }
 }
 

@@ -835,7 +835,10 @@ where
         }
         let drawn: f64 = yc[..n].iter().map(|v| v[ch::DRAWN]).sum();
         self.tank_draw_rate_kg_s = drawn / (t1 - t0);
-        self.advance_attitude(t0, t1, &impulse0)?;
+        // Propulsion only: another simulator's body takes the impulse (the samples).
+        if self.scenario.body.is_rigid() {
+            self.advance_attitude(t0, t1, &impulse0)?;
+        }
         self.check_finite(t1)
     }
 
