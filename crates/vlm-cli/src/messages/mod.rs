@@ -35,9 +35,17 @@ mod tests {
         let part = vlm_core::system::ThrusterSample::default();
         let msg = serde_json::to_value(Stamped { time_s: 0.0, part: &part }).unwrap();
         let props = s["properties"].as_object().unwrap();
-        for key in msg.as_object().unwrap().keys() {
+        for (key, value) in msg.as_object().unwrap() {
             assert!(props.contains_key(key), "{key}");
-            assert_eq!(props[key]["type"], "number");
+            // A number, or a fixed-length array of numbers (a vector in body axes).
+            match value.as_array() {
+                Some(a) => {
+                    assert_eq!(props[key]["type"], "array", "{key}");
+                    assert_eq!(props[key]["items"]["type"], "number", "{key}");
+                    assert_eq!(props[key]["maxItems"], a.len(), "{key}");
+                }
+                None => assert_eq!(props[key]["type"], "number", "{key}"),
+            }
             assert!(props[key]["description"].is_string(), "{key} has no description");
         }
         assert_eq!(s["required"].as_array().unwrap().len(), props.len());
