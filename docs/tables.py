@@ -1194,6 +1194,82 @@ def fast_stepping(v: Values) -> None:
     )
 
 
+def basilisk_cosim(v: Values) -> None:
+    """Section 14: vlm's thrusters inside Basilisk beside Basilisk's ideal thrusters, the
+    paper's slew under Basilisk's flight software (examples/basilisk_cosim.py)."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        import basilisk_cosim as cosim
+    finally:
+        sys.path.pop(0)
+    r = cosim.compare(duration_s=80.0, fsw_step_s=0.1)
+    names = {
+        "vlm": "vlm's thrusters (valve, chamber, tank)",
+        "ideal": "Basilisk's ideal thrusters",
+        "ideal_fine": "Basilisk's ideal thrusters",
+    }
+    rows = []
+    for k, (_, step) in cosim.FLIGHTS.items():
+        step_ms = 5.0 if step is None else 1e3 * step
+        settle = r["settle_s"][k]
+        rows.append(
+            [
+                names[k],
+                f"{step_ms:g}",
+                f"{r['final_error_deg'][k]:.2f}",
+                "not within 80 s" if math.isnan(settle) else f"{settle:.1f}",
+                f"{r['propellant_kg'][k] * 1e6:.3f}",
+                f"{r['impulse_n_s'][k] * 1e3:.3f}",
+                f"{r['isp_s'][k]:.1f}",
+                "-" if k == "vlm" else f"{r['max_error_difference_deg'][k]:.2f}",
+            ]
+        )
+    v["basilisk_cosim"] = table(
+        [
+            "thrusters",
+            "step (ms)",
+            "error at 80 s (deg)",
+            "within 1 deg from (s)",
+            "propellant (mg)",
+            "impulse (mN s)",
+            "specific impulse (s)",
+            "largest difference to vlm (deg)",
+        ],
+        rows,
+    )
+    steps = [5e-3, 1e-3, 2.5e-4]
+    on_times = [3e-3, 5e-3, 10e-3, 50e-3]
+    v["basilisk_ideal_pulses"] = table(
+        ["on-time (ms)", *[f"step {1e3 * h:g} ms" for h in steps]],
+        [[f"{1e3 * on:g}", *[f"{100 * cosim.ideal_pulse_fraction(on, h):.1f} %" for h in steps]] for on in on_times],
+    )
+    v["basilisk_cosim_thrust"] = f"{r['full_thrust_n'] * 1e3:.2f} mN"
+    lost_steps = [(1.0 - cosim.ideal_pulse_fraction(5e-3, h)) * 5e-3 / h for h in steps]
+    v.claim(all(0.6 <= x <= 0.8 for x in lost_steps), "validation.md §14", f"the ideal thruster loses about 0.7 of a step per pulse ({lost_steps})")
+    # The exactness of the coupling, as tests/python/test_basilisk_cosim.py measures it.
+    sys.path.insert(0, str(ROOT / "tests" / "python"))
+    try:
+        import test_basilisk_cosim as coupling
+    finally:
+        sys.path.pop(0)
+    alone = coupling.vlm_alone()
+    worst = [0.0, 0.0]
+    for task_step_s in (5e-3, 20e-3):
+        t, p, h, _ = coupling.cosim(task_step_s)
+        for j, (got, name) in enumerate(((p, "total_impulse_vector_n_s"), (h, "total_angular_impulse_n_m_s"))):
+            want = coupling.at(alone, name, t)
+            worst[j] = max(worst[j], float(np.max(np.abs(got - want)) / np.max(np.abs(want[-1]))))
+    v["basilisk_momentum"] = f"{sci(worst[0], 1)} and {sci(worst[1], 1)}"
+    v["basilisk_cosim_impulse_less"] = percent(1.0 - r["impulse_n_s"]["vlm"] / r["impulse_n_s"]["ideal_fine"], 0)
+    for holds, statement in [
+        (r["propellant_kg"]["vlm"] < r["propellant_kg"]["ideal_fine"], "vlm's thrusters use less propellant than the converged ideal ones"),
+        (r["settle_s"]["vlm"] > r["settle_s"]["ideal_fine"], "the slew on vlm's thrusters settles later than on the converged ideal ones"),
+        (math.isnan(r["settle_s"]["ideal"]) and not math.isnan(r["settle_s"]["ideal_fine"]), "the ideal thrusters settle at 0.25 ms, not at 5 ms"),
+        (cosim.ideal_pulse_fraction(5e-3, 5e-3) < 0.5, "at a 5 ms step a 5 ms pulse of the ideal thruster delivers a fraction of its impulse"),
+    ]:
+        v.claim(holds, "validation.md §14", statement)
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -1206,6 +1282,7 @@ def compute(runs: Runs) -> Values:
     linearisation(v)
     datasheet(v)
     fast_stepping(v)
+    basilisk_cosim(v)
     return v
 
 

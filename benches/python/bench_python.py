@@ -13,6 +13,10 @@
    (``vlm.Simulation.step``), reading one sample per period (``sim.sample``), against
    ``vlm.simulate`` of the same scenario (median of 3): the API's cost beside the physics
    (issue 23 asks for at least half ``simulate``'s speed).
+5. ``basilisk``: the paper's slew of ``examples/basilisk_cosim.py`` in Basilisk at a 5 ms
+   step on vlm's thrusters (``vlm.basilisk.VlmThrusters``, with and without the
+   per-thruster messages) against Basilisk alone with its ideal thrusters at 5 ms and at
+   the 0.25 ms they need (median of 3), each Basilisk run timed alone.
 
 Run: ``.venv/bin/python benches/python/bench_python.py`` (``make bench`` installs the
 module from a release build first; numbers depend on the build profile, see
@@ -133,6 +137,28 @@ def stepping_bench(duration_s: float, repeats: int) -> None:
           f"{t_sim / t_step:.2f} of simulate's speed |")
 
 
+def basilisk_bench(duration_s: float, repeats: int) -> None:
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+    import basilisk_cosim as cosim
+
+    sc = vlm.Scenario.paper()
+
+    def median_wall(kind: str, step_s: float | None, messages: bool = True) -> float:
+        return statistics.median(cosim.fly(sc, kind, duration_s, 0.1, step_s, messages).wall_s for _ in range(repeats))
+
+    t_vlm = median_wall("vlm", None)
+    t_quiet = median_wall("vlm", None, messages=False)
+    t_ideal = median_wall("ideal", None)
+    t_fine = median_wall("ideal", cosim.IDEAL_FINE_STEP_S)
+    print(f"| Basilisk slew {duration_s:g} s, 5 ms: vlm's thrusters in the loop | {t_vlm:.3f} s | {duration_s / t_vlm:.0f}x real time |")
+    print(f"| same, without the per-thruster THROutputMsg | {t_quiet:.3f} s | {duration_s / t_quiet:.0f}x real time |")
+    print(f"| same, Basilisk alone, ideal thrusters at 5 ms | {t_ideal:.3f} s | {duration_s / t_ideal:.0f}x real time |")
+    print(f"| same, Basilisk alone, ideal thrusters at 0.25 ms | {t_fine:.3f} s | {duration_s / t_fine:.0f}x real time |")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, 2 fast ones of 2 s, no repetitions")
@@ -143,3 +169,4 @@ if __name__ == "__main__":
     fast_sweep_bench(variants=2 if args.quick else 12, duration_s=2.0 if args.quick else 200.0, repeats=1 if args.quick else 3)
     scipy_bench(repeats=1 if args.quick else 3)
     stepping_bench(duration_s=2.0 if args.quick else 60.0, repeats=1 if args.quick else 3)
+    basilisk_bench(duration_s=1.0 if args.quick else 80.0, repeats=1 if args.quick else 3)

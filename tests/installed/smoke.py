@@ -200,6 +200,7 @@ def _missing_extras() -> None:
         doc = vlm.basilisk.read(path)
     expect_import_error("basilisk", lambda: vlm.basilisk.thruster_config(doc))
     expect_import_error("basilisk", lambda: vlm.basilisk.pulse_impulses(doc, [0.01], step_s=1e-3))
+    expect_import_error("basilisk", lambda: vlm.basilisk.VlmThrusters)
 
 
 def main() -> int:

@@ -17,6 +17,7 @@ mod plots;
 mod progress;
 mod report;
 mod run;
+pub mod run_log;
 
 use std::ffi::OsString;
 use std::panic;
@@ -25,7 +26,8 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 use vlm_core::scenario::{Scenario, builtin};
 
-use crate::error::{CliError, EXIT_FAILED, EXIT_OK, EXIT_USAGE, InputError};
+pub use crate::error::CliError;
+use crate::error::{EXIT_FAILED, EXIT_OK, EXIT_USAGE, InputError};
 use crate::run::RunOptions;
 use vlm_core::system::CheckedScenario;
 

@@ -1,37 +1,24 @@
-//! `vlm run`: one scenario, a progress bar, the summary, the MCAP log.
-//!
-//! The log is written to a temporary file beside OUT (`.<name>.<pid>.tmp`) and renamed:
-//! - to OUT after a complete run (replacing an existing OUT);
-//! - to `<OUT stem>.partial.mcap` after a numerical failure or Ctrl-C: a finished, valid
-//!   log of what was simulated, ending with an error (or warning) event on `/log`. OUT
-//!   itself is left as it was, so it only ever holds a complete run;
-//! - not at all if the process is killed (SIGKILL, an abort): the temporary file stays,
-//!   without summary section or footer, and a streaming reader recovers it up to its last
-//!   complete chunk, since every chunk is flushed to the file as it completes
-//!   ([`mcap_log`]).
+//! `vlm run`: one scenario, a progress bar, the summary, the MCAP log (its file's life from
+//! start to rename is [`crate::run_log`]'s, shared with the Python package's stepped runs).
 
-use std::collections::BTreeMap;
-use std::fs;
 use std::io::{self, IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use mcap::McapError;
 use vlm_core::scenario::{Decimation, RecorderParams, Scenario};
 use vlm_core::system::{CheckedScenario, Observer, RunSummary, Sample, Simulation, SimulationError};
 
 use crate::error::{CliError, InputError};
-use crate::input::{self, OutputPlan};
-use crate::mcap_log::{self, LogStart, McapLog};
+use crate::input;
+use crate::mcap_log::{self, McapLog};
 use crate::messages::Level;
 use crate::progress::Progress;
 use crate::report;
-
-/// Relative mass-balance error above which the end of the log carries a warning.
-const MASS_BALANCE_WARNING: f64 = 1e-6;
+use crate::run_log::{LogSettings, Outcome, RunLog, ns};
 
 /// Options of `vlm run`.
 #[derive(Debug, Clone, Default)]
@@ -53,44 +40,6 @@ pub struct RunOptions {
     pub json: bool,
     /// No progress bar, no notes on stderr.
     pub quiet: bool,
-}
-
-/// Nanoseconds of simulated time `t` (s), as the core computes `Sample::time_ns`.
-fn ns(time_s: f64) -> u64 {
-    (time_s.max(0.0) * 1e9).round() as u64
-}
-
-/// How a run ended.
-enum Outcome {
-    Completed,
-    Failed { time_s: f64, message: String },
-    Interrupted { time_s: f64 },
-    LogFailed(String),
-}
-
-impl Outcome {
-    fn status(&self) -> &'static str {
-        match self {
-            Self::Completed => "completed",
-            Self::Failed { .. } => "failed",
-            Self::Interrupted { .. } => "interrupted",
-            Self::LogFailed(_) => "log write failed",
-        }
-    }
-}
-
-/// Removes the temporary log on drop unless disarmed (an error or a panic on the way).
-struct TempFile {
-    path: PathBuf,
-    armed: bool,
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        if self.armed {
-            let _ = fs::remove_file(&self.path);
-        }
-    }
 }
 
 /// What the simulation thread hands the log writer.
@@ -190,65 +139,6 @@ impl Observer for RunObserver<'_> {
     }
 }
 
-/// Days since 1970-01-01 to a civil date (H. Hinnant's `civil_from_days`).
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    (y, m, d)
-}
-
-/// RFC 3339 UTC time of `t`, to the millisecond.
-fn utc(t: SystemTime) -> String {
-    let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();
-    let secs = i64::try_from(d.as_secs()).unwrap_or(i64::MAX);
-    let (y, m, day) = civil_from_days(secs.div_euclid(86_400));
-    let sod = secs.rem_euclid(86_400);
-    format!(
-        "{y:04}-{m:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
-        sod / 3600,
-        (sod / 60) % 60,
-        sod % 60,
-        d.subsec_millis()
-    )
-}
-
-fn unix_ns(t: SystemTime) -> u64 {
-    t.duration_since(UNIX_EPOCH).map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
-/// The run summary as metadata: each top-level field as its JSON text (strings bare).
-fn summary_metadata(summary: &RunSummary, outcome: &Outcome, end: SystemTime) -> BTreeMap<String, String> {
-    let mut m = BTreeMap::new();
-    if let Ok(serde_json::Value::Object(fields)) = serde_json::to_value(summary) {
-        for (k, v) in fields {
-            let text = match v {
-                serde_json::Value::String(s) => s,
-                other => other.to_string(),
-            };
-            m.insert(k, text);
-        }
-    }
-    m.insert("status".to_owned(), outcome.status().to_owned());
-    match outcome {
-        Outcome::Failed { message, .. } | Outcome::LogFailed(message) => {
-            m.insert("error".to_owned(), message.clone());
-        }
-        Outcome::Interrupted { time_s } => {
-            m.insert("error".to_owned(), format!("interrupted by SIGINT at t = {time_s} s"));
-        }
-        Outcome::Completed => {}
-    }
-    m.insert("end_time_utc".to_owned(), utc(end));
-    m
-}
-
 fn say(quiet: bool, text: &str) {
     if !quiet {
         print_stderr(text);
@@ -264,10 +154,6 @@ pub fn print_stdout(text: &str) {
 /// Writes one line to stderr, ignoring a closed stderr (`eprintln!` would panic).
 pub fn print_stderr(line: &str) {
     let _ = writeln!(io::stderr().lock(), "{line}");
-}
-
-fn file_size(path: &Path) -> String {
-    fs::metadata(path).map_or_else(|_| "?".to_owned(), |m| format!("{:.1} MB", m.len() as f64 / 1e6))
 }
 
 fn register_sigint(flag: &Arc<AtomicBool>) {
@@ -338,64 +224,6 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, CliError> {
     Ok(Prepared { scenario: checked.into_scenario(), source, sim, state_every, state_rate_hz, warnings })
 }
 
-/// Starts the log: `vlm.run` metadata, the scenario attachment, the first `/log` events.
-fn open_log(file: fs::File, temp: &Path, p: &Prepared, opts: &RunOptions) -> Result<McapLog, CliError> {
-    let log_err = |e: &McapError| CliError::Log { path: temp.to_owned(), reason: mcap_log::describe(e) };
-    let start_wall = SystemTime::now();
-    let scenario = &p.scenario;
-    let mut metadata = BTreeMap::new();
-    for (k, v) in [
-        ("software", "vlm".to_owned()),
-        ("version", env!("CARGO_PKG_VERSION").to_owned()),
-        ("mcap_library", mcap::LIBRARY_IDENTIFIER.to_owned()),
-        ("start_time_utc", utc(start_wall)),
-        ("start_time_unix_ns", unix_ns(start_wall).to_string()),
-        ("scenario_name", scenario.name.clone()),
-        ("scenario_source", p.source.clone()),
-        ("command_line", std::env::args().collect::<Vec<_>>().join(" ")),
-        ("state_rate_hz", p.state_rate_hz.to_string()),
-        (
-            "valve_rate",
-            if opts.pwm_detail {
-                "every PWM period and edge".to_owned()
-            } else {
-                "the state rate".to_owned()
-            },
-        ),
-        ("time_base", "log_time = publish_time = simulated time in ns from 0".to_owned()),
-    ] {
-        metadata.insert(k.to_owned(), v);
-    }
-    let scenario_json = scenario.to_json();
-    let start = LogStart {
-        metadata,
-        scenario_json: &scenario_json,
-        start_unix_ns: unix_ns(start_wall),
-        source: &p.source,
-        thrusters: scenario
-            .thrusters
-            .iter()
-            .map(|t| {
-                let e = t.direction_vector().normalize();
-                (t.position_m, [e[0], e[1], e[2]])
-            })
-            .collect(),
-    };
-    let mut log = McapLog::create(file, &start).map_err(|e| log_err(&e))?;
-    let started = format!(
-        "scenario '{}' started: {} s, {} commands, state topics at {} Hz",
-        scenario.name,
-        scenario.duration_s,
-        scenario.commands.len(),
-        p.state_rate_hz
-    );
-    log.log(0, Level::Info, "vlm", &started).map_err(|e| log_err(&e))?;
-    for note in &p.warnings {
-        log.log(0, Level::Warning, "vlm", note).map_err(|e| log_err(&e))?;
-    }
-    Ok(log)
-}
-
 /// The summary and the outcome of a finished (or stopped) run.
 fn conclude(
     result: Result<RunSummary, SimulationError>,
@@ -428,37 +256,36 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     let interrupt = Arc::new(AtomicBool::new(false));
     register_sigint(&interrupt);
     let mut p = prepare(opts)?;
-    // The output path, checked (and the temporary file created) before simulating.
-    let output = if opts.no_log {
+    // The output path is checked (and the temporary file created) before simulating.
+    let mut log = if opts.no_log {
         None
     } else {
         let (path, create_parent) = match &opts.output {
             Some(o) => (o.clone(), false),
             None => (input::default_output(&p.scenario.name), true),
         };
-        Some(input::prepare_output(&path, create_parent)?)
+        let settings = LogSettings {
+            source: &p.source,
+            state_rate_hz: p.state_rate_hz,
+            valve_rate: if opts.pwm_detail { "every PWM period and edge" } else { "the state rate" },
+            warnings: &p.warnings,
+        };
+        Some(RunLog::start(&path, create_parent, &p.scenario, &settings)?)
     };
-    let mut temp = output.as_ref().map(|(plan, _)| TempFile { path: plan.temp.clone(), armed: true });
     for note in &p.warnings {
         say(opts.quiet, &format!("warning: {note}"));
     }
-    let mut log = match output {
-        Some((plan, file)) => {
-            let l = open_log(file, &plan.temp, &p, opts)?;
-            Some((plan, l))
-        }
-        None => None,
-    };
 
     let show_progress = !opts.quiet && io::stderr().is_terminal();
     let wall = Instant::now();
     let log_failed = AtomicBool::new(false);
     let (result, log_error) = std::thread::scope(|scope| {
         let (tx, writer) = match log.as_mut() {
-            Some((_, l)) => {
+            Some(l) => {
                 let (tx, rx) = sync_channel(LOG_QUEUE);
                 let failed = &log_failed;
-                (Some(tx), Some(scope.spawn(move || write_log_items(l, &rx, failed))))
+                let mcap = l.mcap();
+                (Some(tx), Some(scope.spawn(move || write_log_items(mcap, &rx, failed))))
             }
             None => (None, None),
         };
@@ -492,13 +319,7 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     }
 
     // Finish the log: a closing event, the summary metadata, the summary section.
-    let log_result = log.map(|(plan, l)| {
-        let r = finish_log(plan, l, &summary, &outcome);
-        if let Some(t) = &mut temp {
-            t.armed = r.is_err();
-        }
-        r
-    });
+    let log_result = log.map(|l| l.finish(&summary, &outcome));
     if opts.json {
         print_stdout(&format!("{}\n", serde_json::to_string(&summary).unwrap_or_else(|_| "{}".to_owned())));
     } else {
@@ -512,81 +333,18 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     match outcome {
         Outcome::Completed => Ok(()),
         Outcome::Failed { message, .. } => Err(CliError::Simulation { message }),
-        Outcome::Interrupted { time_s } => Err(CliError::Interrupted { time_s }),
+        Outcome::Interrupted { time_s } | Outcome::Stopped { time_s } => {
+            Err(CliError::Interrupted { time_s })
+        }
         Outcome::LogFailed(reason) => Err(CliError::Log { path: PathBuf::from("(log)"), reason }),
     }
-}
-
-/// Writes the closing event and the summary, finishes the log and renames it: to OUT after
-/// a complete run, to the partial name otherwise. Returns the note for stderr.
-fn finish_log(
-    plan: OutputPlan,
-    mut l: McapLog,
-    summary: &RunSummary,
-    outcome: &Outcome,
-) -> Result<String, CliError> {
-    let end_ns = ns(summary.simulated_time_s);
-    let closing = match outcome {
-        Outcome::Completed => {
-            let r = l.log(
-                end_ns,
-                Level::Info,
-                "vlm",
-                &format!("run completed at t = {} s", summary.simulated_time_s),
-            );
-            if summary.mass_balance_relative_error > MASS_BALANCE_WARNING {
-                r.and_then(|()| {
-                    l.log(
-                        end_ns,
-                        Level::Warning,
-                        "vlm",
-                        &format!("mass balance relative error {:e}", summary.mass_balance_relative_error),
-                    )
-                })
-            } else {
-                r
-            }
-        }
-        Outcome::Failed { time_s, message } => l.log(ns(*time_s), Level::Error, "vlm", message),
-        Outcome::Interrupted { time_s } => {
-            l.log(ns(*time_s), Level::Warning, "vlm", &format!("interrupted by SIGINT at t = {time_s} s"))
-        }
-        Outcome::LogFailed(reason) => return Err(CliError::Log { path: plan.out, reason: reason.clone() }),
-    };
-    closing
-        .and_then(|()| l.finish(summary_metadata(summary, outcome, SystemTime::now())))
-        .map_err(|e| CliError::Log { path: plan.out.clone(), reason: mcap_log::describe(&e) })?;
-    let target = if matches!(outcome, Outcome::Completed) { &plan.out } else { &plan.partial };
-    fs::rename(&plan.temp, target).map_err(|e| CliError::Log {
-        path: target.clone(),
-        reason: format!("cannot rename {} to it: {e}", plan.temp.display()),
-    })?;
-    Ok(if matches!(outcome, Outcome::Completed) {
-        format!("log: {} ({})", plan.out.display(), file_size(&plan.out))
-    } else {
-        let out = if plan.out.exists() { "left as it was" } else { "not written" };
-        format!(
-            "log of the run up to t = {} s: {} ({}); {} {out}",
-            summary.simulated_time_s,
-            plan.partial.display(),
-            file_size(&plan.partial),
-            plan.out.display()
-        )
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
-
-    #[test]
-    fn utc_formats_known_instants() {
-        assert_eq!(utc(UNIX_EPOCH), "1970-01-01T00:00:00.000Z");
-        // 2024-02-29T12:34:56.789Z (a leap day).
-        let t = UNIX_EPOCH + Duration::from_millis(1_709_210_096_789);
-        assert_eq!(utc(t), "2024-02-29T12:34:56.789Z");
-    }
+    use crate::mcap_log::LogStart;
+    use std::collections::BTreeMap;
 
     /// A seekable writer that fails once `room` bytes have been written (a disk filling up).
     struct FillsUp {
@@ -654,11 +412,5 @@ mod tests {
         );
         assert!(failed.load(Ordering::SeqCst));
         assert!(sent < 2_000_000, "the sends stopped once the writer had gone");
-    }
-
-    #[test]
-    fn ns_rounds_like_the_core() {
-        assert_eq!(ns(0.005 * 3.0), 15_000_000);
-        assert_eq!(ns(600.0), 600_000_000_000);
     }
 }

@@ -213,3 +213,28 @@ fn the_new_command_kinds_read_from_a_scenario_file() {
         .to_string();
     assert!(e.contains("commands[0].on_time_s"), "{e}");
 }
+
+/// A run that failed numerically cannot be stepped, advanced or commanded on: each call
+/// says when and why it failed, and the state stays the failed period's (the damping of
+/// 1e-9 N s/m is `system.rs`'s absurdly stiff plunger, which fails in the first period).
+#[test]
+fn a_failed_run_refuses_to_go_on_naming_its_failure() {
+    let mut sc = Scenario::paper();
+    sc.duration_s = 0.2;
+    sc.valve.damping_n_s_m = 1e-9;
+    let mut sim = Simulation::try_from(&sc).expect("valid");
+    let failure = sim.step(&mut Keep::default()).expect_err("fails");
+    let SimulationError::Integration { time_s, .. } = failure else { panic!("{failure:?}") };
+    let t = sim.time_s();
+    for e in [
+        sim.step(&mut Keep::default()).expect_err("refused"),
+        sim.advance_to(0.1, &mut Keep::default()).expect_err("refused"),
+        sim.command(Command::Duty { at_s: 0.0, duty: vec![0.5; 4] }).expect_err("refused"),
+    ] {
+        let text = e.to_string();
+        assert!(matches!(e, SimulationError::Request { .. }), "{e:?}");
+        assert!(text.contains(&format!("the run failed at t = {time_s} s")), "{text}");
+        assert!(text.contains("channel[0].valve.position_m"), "{text}");
+    }
+    assert_eq!(sim.time_s(), t);
+}

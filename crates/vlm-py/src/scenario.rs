@@ -186,9 +186,17 @@ pub fn parse_text(text: &str) -> Result<Scenario, RunError> {
     Ok(CheckedScenario::new(scenario).map_err(RunError::from)?.into_scenario())
 }
 
-/// The scenario as a JSON value.
+/// The scenario as a JSON value with every field, also those `to_json` leaves out at their
+/// default (`body`), so that `get` and `with_overrides` reach them.
 pub fn to_value(scenario: &Scenario) -> Value {
-    serde_json::to_value(scenario).unwrap_or(Value::Null)
+    let mut value = serde_json::to_value(scenario).unwrap_or(Value::Null);
+    if let Value::Object(map) = &mut value
+        && !map.contains_key("body")
+    {
+        let body = serde_json::to_value(scenario.body).unwrap_or(Value::Null);
+        map.insert("body".to_owned(), body);
+    }
+    value
 }
 
 /// Reads the `(path, value)` pairs of an overrides mapping.

@@ -1,20 +1,73 @@
 //! `vlm.Simulation`: a run that its caller advances, PWM period by PWM period, reading its
-//! state and samples in between (the core's `Simulation::step` / `advance_to`).
+//! state and samples in between (the core's `Simulation::step` / `advance_to`), and writing
+//! the MCAP log of `vlm run` as it goes (`vlm_cli::run_log`, the CLI's own).
 
+use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use serde_json::Value;
-use vlm_core::scenario::Command;
-use vlm_core::system::Simulation;
+use vlm_cli::CliError;
+use vlm_cli::run_log::{LogSettings, Outcome, RunLog};
+use vlm_core::scenario::{Command, RecorderParams};
+use vlm_core::system::{Observer, Sample, Simulation, SimulationError};
 
 use crate::errors::RunError;
 use crate::interrupt;
 use crate::json;
-use crate::run::{LogRate, PyRun, Recording, checked_with_warnings, summary_dict};
+use crate::run::{LogRate, PyRun, Recorder, Recording, checked_with_warnings, summary_dict};
 use crate::scenario::PyScenario;
+
+/// The log of a stepped run while it is written, and the first error writing it.
+struct StepLog {
+    log: RunLog,
+    error: Option<CliError>,
+}
+
+/// The recorder and, with a log, the log writer: every sample and event goes to both.
+struct Sinks<'a> {
+    recorder: Recorder<'a>,
+    log: Option<&'a mut StepLog>,
+}
+
+impl Observer for Sinks<'_> {
+    fn sample(&mut self, sample: &Sample) {
+        self.recorder.sample(sample);
+        if let Some(l) = self.log.as_deref_mut()
+            && l.error.is_none()
+        {
+            l.error = l.log.sample(sample).err();
+        }
+    }
+
+    fn event(&mut self, time_s: f64, message: &str) {
+        self.recorder.event(time_s, message);
+        if let Some(l) = self.log.as_deref_mut()
+            && l.error.is_none()
+        {
+            l.error = l.log.event(time_s, message).err();
+        }
+    }
+
+    fn keep_going(&mut self) -> bool {
+        self.recorder.keep_going() && self.log.as_deref().is_none_or(|l| l.error.is_none())
+    }
+}
+
+fn sinks<'a>(
+    recording: &'a mut Recording,
+    log: &'a mut Option<StepLog>,
+    cancel: &'a AtomicBool,
+) -> Sinks<'a> {
+    Sinks { recorder: recording.observer(cancel), log: log.as_mut() }
+}
+
+fn log_error(e: &CliError) -> PyErr {
+    PyOSError::new_err(e.to_string())
+}
 
 /// A run advanced by its caller: `step()` (one PWM period) or `advance_to(t_s)` (to a time
 /// on the PWM grid). Stepping to the end with no commands of the caller gives exactly
@@ -23,6 +76,10 @@ use crate::scenario::PyScenario;
 pub struct PySimulation {
     sim: Simulation,
     recording: Recording,
+    /// The log being written (`log=`), until the run ends or is closed.
+    log: Option<StepLog>,
+    /// What became of the log: its path and size, or why it is partial.
+    log_note: Option<String>,
     /// The signal names as Python strings, made once (a sample read every period would
     /// otherwise make them again each time).
     names: Vec<Py<PyString>>,
@@ -31,20 +88,59 @@ pub struct PySimulation {
 }
 
 impl PySimulation {
-    /// Runs `work` on the simulation and its recording with the GIL released (Ctrl-C stops
-    /// it within a PWM period and raises `KeyboardInterrupt`).
+    /// Runs `work` on the simulation, its recording and its log with the GIL released
+    /// (Ctrl-C stops it within a PWM period and raises `KeyboardInterrupt`).
     fn advance<F>(&mut self, py: Python<'_>, work: F) -> PyResult<()>
     where
-        F: FnOnce(&mut Simulation, &mut Recording, &AtomicBool) -> Result<(), RunError> + Send,
+        F: FnOnce(&mut Simulation, &mut Sinks<'_>) -> Result<(), SimulationError> + Send,
     {
         let start = Instant::now();
-        let (sim, recording) = (&mut self.sim, &mut self.recording);
+        let (sim, recording, log) = (&mut self.sim, &mut self.recording, &mut self.log);
         let result = interrupt::run(py, move |cancel| {
-            work(sim, recording, cancel)?;
-            recording.check()
+            let r = work(sim, &mut sinks(recording, log, cancel));
+            (r, recording.check())
         });
         self.wall_s += start.elapsed().as_secs_f64();
-        Ok(result??)
+        let (result, recorded) = result?;
+        self.after_advance(result)?;
+        Ok(recorded?)
+    }
+
+    /// The log's part of a step's end: a write error ends the log (removed) and is raised as
+    /// `OSError`; the run's end or a numerical failure finishes it (to its file, or to the
+    /// partial one with the error on `/log`). An interruption leaves it open: the run goes on.
+    fn after_advance(&mut self, result: Result<(), SimulationError>) -> PyResult<()> {
+        if let Some(e) = self.log.as_mut().and_then(|l| l.error.take()) {
+            let reason = e.to_string();
+            self.finish_log(&Outcome::LogFailed(reason));
+            return Err(log_error(&e));
+        }
+        match &result {
+            Ok(()) if self.sim.finished() => self.finish_log(&Outcome::Completed),
+            Err(e @ SimulationError::Integration { time_s, .. }) => {
+                self.finish_log(&Outcome::Failed { time_s: *time_s, message: e.to_string() });
+            }
+            _ => {}
+        }
+        Ok(result.map_err(RunError::from)?)
+    }
+
+    /// Finishes the log, if one is open, keeping the note (or the error) for `log_note`.
+    fn finish_log(&mut self, outcome: &Outcome) {
+        if let Some(l) = self.log.take() {
+            let summary = self.sim.summary(self.wall_s);
+            self.log_note = Some(match l.log.finish(&summary, outcome) {
+                Ok(note) => note,
+                Err(e) => e.to_string(),
+            });
+        }
+    }
+}
+
+impl Drop for PySimulation {
+    /// A run dropped before its end keeps the log of what was simulated, as a partial log.
+    fn drop(&mut self) {
+        self.finish_log(&Outcome::Stopped { time_s: self.sim.time_s() });
     }
 }
 
@@ -54,16 +150,49 @@ impl PySimulation {
     /// (left out: 100 Hz, or every period of a slower PWM; `None`: the scenario's
     /// recorder). Raises `ScenarioError` for a scenario that fails its check and issues a
     /// `UserWarning` for each of `Scenario.warnings()`, as `vlm.simulate` does.
+    ///
+    /// With `log` (a path), the run writes the MCAP log of `vlm run` there as it goes, every
+    /// recorded sample on every topic and the commands given at run time on `/log`: to a
+    /// temporary file beside it, renamed to `log` when the run reaches its end, or to
+    /// `<stem>.partial.mcap` after a numerical failure or when the run is closed (`close()`,
+    /// the end of a `with` block, or the object going away) before its end. `OSError` for a
+    /// path that cannot be written (before any step) or a write that fails.
     #[new]
-    #[pyo3(signature = (scenario, *, log_rate_hz = LogRate::Default), text_signature = "(scenario, *, log_rate_hz=100.0)")]
-    fn new(py: Python<'_>, scenario: &Bound<'_, PyScenario>, log_rate_hz: LogRate) -> PyResult<Self> {
+    #[pyo3(
+        signature = (scenario, *, log_rate_hz = LogRate::Default, log = None),
+        text_signature = "(scenario, *, log_rate_hz=100.0, log=None)"
+    )]
+    fn new(
+        py: Python<'_>,
+        scenario: &Bound<'_, PyScenario>,
+        log_rate_hz: LogRate,
+        log: Option<PathBuf>,
+    ) -> PyResult<Self> {
         let mut sc = scenario.get().inner.clone();
         log_rate_hz.apply(&mut sc)?;
         let checked = checked_with_warnings(py, sc.clone())?;
         let recording = Recording::new(&sc)?;
         let sim = Simulation::new(&checked).map_err(RunError::from)?;
         let names = recording.names().iter().map(|n| PyString::intern(py, n).unbind()).collect();
-        Ok(Self { sim, recording, names, wall_s: 0.0 })
+        let log = match log {
+            None => None,
+            Some(path) => {
+                let f_pwm_hz = sc.valve.pwm_frequency_hz;
+                let state_rate_hz = RecorderParams { ..sc.recorder }.decimation(f_pwm_hz).rate_hz;
+                let warnings: Vec<String> = checked.warnings().iter().map(ToString::to_string).collect();
+                let source = format!("vlm.Simulation ({})", sc.name);
+                let settings = LogSettings {
+                    source: &source,
+                    state_rate_hz,
+                    valve_rate: "the state rate",
+                    warnings: &warnings,
+                };
+                let log =
+                    RunLog::start(&path, false, checked.scenario(), &settings).map_err(|e| log_error(&e))?;
+                Some(StepLog { log, error: None })
+            }
+        };
+        Ok(Self { sim, recording, log, log_note: None, names, wall_s: 0.0 })
     }
 
     /// Advances one PWM period (`period_s`). Raises `ValueError` once the run has finished,
@@ -72,21 +201,22 @@ impl PySimulation {
         // One period is short: the GIL is released for it on this thread (no worker thread,
         // whose start would cost more than the period; Ctrl-C is seen between two calls).
         let start = Instant::now();
-        let (sim, recording) = (&mut self.sim, &mut self.recording);
-        let result = py.detach(|| {
+        let (sim, recording, log) = (&mut self.sim, &mut self.recording, &mut self.log);
+        let (result, recorded) = py.detach(|| {
             let cancel = AtomicBool::new(false);
-            sim.step(&mut recording.observer(&cancel)).map_err(RunError::from)?;
-            recording.check()
+            let r = sim.step(&mut sinks(recording, log, &cancel));
+            (r, recording.check())
         });
         self.wall_s += start.elapsed().as_secs_f64();
-        Ok(result?)
+        self.after_advance(result)?;
+        Ok(recorded?)
     }
 
     /// Advances to `t_s`, a time on the PWM grid (`k * period_s`, or the run's end) at or
     /// after `time_s`. Raises `ValueError` for a time off the grid (naming the nearest two
     /// grid times), in the past or after the end, before any step.
     fn advance_to(&mut self, py: Python<'_>, t_s: f64) -> PyResult<()> {
-        self.advance(py, |sim, recording, cancel| Ok(sim.advance_to(t_s, &mut recording.observer(cancel))?))
+        self.advance(py, |sim, sinks| sim.advance_to(t_s, sinks))
     }
 
     /// Gives a command at run time, in the scenario's command format without `at_s`
@@ -199,6 +329,33 @@ impl PySimulation {
     /// runs again to the same result).
     fn to_run(&self, py: Python<'_>) -> PyResult<PyRun> {
         self.recording.to_run(py, &self.sim.summary(self.wall_s), self.sim.scenario().clone())
+    }
+
+    /// Ends the run's log now: a run before its end keeps what was simulated as
+    /// `<stem>.partial.mcap` (ending with a warning on `/log`); nothing to do without a log or
+    /// after the end. The run itself can still be read (`state`, `summary()`, `to_run()`).
+    fn close(&mut self) {
+        self.finish_log(&Outcome::Stopped { time_s: self.sim.time_s() });
+    }
+
+    /// What became of the log: `None` while it is written (or without one), then where it
+    /// went and its size, or why it is partial.
+    #[getter]
+    fn log_note(&self) -> Option<String> {
+        self.log_note.clone()
+    }
+
+    fn __enter__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+
+    fn __exit__(
+        &mut self,
+        _kind: Option<Bound<'_, PyAny>>,
+        _value: Option<Bound<'_, PyAny>>,
+        _tb: Option<Bound<'_, PyAny>>,
+    ) {
+        self.close();
     }
 
     fn __repr__(&self) -> String {

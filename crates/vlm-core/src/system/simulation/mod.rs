@@ -283,6 +283,9 @@ struct Engine<const C: usize> {
     /// Whether this period may be replayed (no command at its start, the tank cannot run
     /// dry in it).
     replay_this_period: bool,
+    /// The numerical failure that ended the run (its time and message): a failed run cannot
+    /// be stepped on, since its state is the failed period's.
+    failed: Option<(f64, String)>,
 }
 
 impl<const C: usize> Engine<C>
@@ -383,6 +386,7 @@ where
                 && !checked.scenario().recorder.pwm_edges)
                 .then(|| FastStepping::new(ip.rtol, ip.atol_scale)),
             replay_this_period: false,
+            failed: None,
         };
         engine.set_parameter_classes();
         Ok(engine)
@@ -453,11 +457,12 @@ where
     /// state component), [`SimulationError::Interrupted`] if the observer stops the run.
     pub fn run(&mut self, observer: &mut dyn Observer) -> Result<RunSummary, SimulationError> {
         let start = Instant::now();
+        self.refuse_if_failed()?;
         while !self.finished() {
             if !observer.keep_going() {
                 return Err(SimulationError::Interrupted { time_s: self.time_s() });
             }
-            self.step_period(observer)?;
+            self.step_period_or_fail(observer)?;
         }
         self.record(observer, self.time_s());
         Ok(self.summary(start.elapsed().as_secs_f64()))
@@ -472,6 +477,7 @@ where
     /// [`SimulationError::Request`] if the run has finished; otherwise as
     /// [`Self::step_period`].
     pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        self.refuse_if_failed()?;
         if self.finished() {
             return Err(SimulationError::Request {
                 time_s: self.time_s(),
@@ -481,11 +487,33 @@ where
                 ),
             });
         }
-        self.step_period(observer)?;
+        self.step_period_or_fail(observer)?;
         if self.finished() {
             self.record(observer, self.time_s());
         }
         Ok(())
+    }
+
+    /// [`Self::step_period`], remembering a numerical failure: the run is over then.
+    fn step_period_or_fail(&mut self, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        self.step_period(observer).inspect_err(|e| {
+            if let SimulationError::Integration { time_s, .. } = e {
+                self.failed = Some((*time_s, e.to_string()));
+            }
+        })
+    }
+
+    /// [`SimulationError::Request`] once the run has failed (naming when and why).
+    fn refuse_if_failed(&self) -> Result<(), SimulationError> {
+        match &self.failed {
+            None => Ok(()),
+            Some((time_s, message)) => Err(SimulationError::Request {
+                time_s: *time_s,
+                message: format!(
+                    "the run failed at t = {time_s} s ({message}): it cannot go on; start a new run"
+                ),
+            }),
+        }
     }
 
     /// The period index of time `t_s` on the run's PWM grid (`k / f_PWM`, and `duration_s`
@@ -531,6 +559,7 @@ where
     /// any step); [`SimulationError::Interrupted`] if the observer stops the run; as
     /// [`Self::step_period`].
     pub fn advance_to(&mut self, t_s: f64, observer: &mut dyn Observer) -> Result<(), SimulationError> {
+        self.refuse_if_failed()?;
         let k = self.period_index_at(t_s)?;
         while self.period_index < k {
             if !observer.keep_going() {
@@ -553,6 +582,7 @@ where
     /// finished. The run is unchanged then.
     pub fn command(&mut self, command: Command) -> Result<(), SimulationError> {
         let t = self.time_s();
+        self.refuse_if_failed()?;
         if self.finished() {
             return Err(SimulationError::Request {
                 time_s: t,

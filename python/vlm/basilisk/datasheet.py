@@ -1,4 +1,5 @@
-"""Export of the thruster datasheet to Basilisk's thruster effector.
+"""Export of the thruster datasheet to Basilisk's own thruster effector (re-exported by
+:mod:`vlm.basilisk`).
 
 :func:`export` turns a :class:`vlm.Datasheet` into a small JSON-able document (format
 ``vlm-basilisk-thruster/1``), one entry per tank pressure:
