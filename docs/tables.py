@@ -1270,6 +1270,78 @@ def basilisk_cosim(v: Values) -> None:
         v.claim(holds, "validation.md §14", statement)
 
 
+def calibration(v: Values) -> None:
+    """Section 15: vlm.calibrate on synthetic data (coverage) and on the measured chips."""
+    from vlm.calibration import OperatingPoints
+
+    # Synthetic recovery, as tests/python/test_calibrate.py checks it.
+    sys.path.insert(0, str(ROOT / "tests" / "python"))
+    try:
+        import test_calibrate as tc
+    finally:
+        sys.path.pop(0)
+    peak = float(np.max(vlm.simulate(tc.stand().with_overrides(tc.TRUTH)).signals["thruster0.thrust_n"]))
+    inside, ratios, checks = 0, [], 0
+    for seed in range(20):
+        fit = vlm.calibrate(tc.stand(), tc.synthetic(seed, 0.02 * peak), tc.PARAMETERS)
+        for path, truth in tc.TRUTH.items():
+            z = abs(fit.values[path] - truth) / fit.standard_errors[path]
+            inside += z <= 2.0
+            ratios.append(z)
+            checks += 1
+    v["calibration_coverage"] = f"{inside} of {checks}"
+    v["calibration_mean_z"] = f"{float(np.mean(ratios)):.2f}"
+
+    # The measured chips: one discharge coefficient, one loss conductance.
+    rel = 0.05
+    v["calibration_sigma"] = percent(rel, 0)
+    sc = vlm.measured.chip_nozzle(1e-9).with_overrides({"thruster.thermal.model": "energy_balance"})
+    points = OperatingPoints(quantities=["mass_flow_kg_s", "heater_power_w"], relative_sigma={"mass_flow_kg_s": rel, "heater_power_w": rel})
+    fit = vlm.calibrate(
+        sc,
+        points,
+        {"thruster.discharge_coefficient": (0.05, 1.0), "thruster.thermal.loss_conductance_w_k": {"bounds": (1e-4, 1.0), "start": 0.01}},
+    )
+    cd, g = fit.values["thruster.discharge_coefficient"], fit.values["thruster.thermal.loss_conductance_w_k"]
+    se_cd, se_g = fit.standard_errors["thruster.discharge_coefficient"], fit.standard_errors["thruster.thermal.loss_conductance_w_k"]
+    r = fit.residuals["operating points"]  # per chip: flow, then heater power
+    t_amb = float(sc.get("thruster.heater.ambient_temperature_k"))
+    rows = []
+    for k, row in enumerate(points.rows):
+        t_chip = row["temperature_k"]
+        if t_chip is None:
+            t_chip = vlm.nozzle(vlm.measured.chip_nozzle(row["throat_area_m2"]), row["inlet_pressure_pa"])["chamber_temperature_k"]
+        own_cd = 1.0 / row["mass_flow_ratio"]
+        rows.append(
+            [
+                row["name"].replace("_", " "),
+                f"{own_cd:.3f}",
+                f"{r[2 * k]:+.1f}",
+                f"{g * (t_chip - t_amb):.2f}",
+                f"{row['loss_w']:.2f}",
+                f"{r[2 * k + 1]:+.1f}",
+            ]
+        )
+    v["calibration_chips"] = table(
+        [
+            "chip",
+            "its own discharge coefficient",
+            "flow residual with the common one (sigma)",
+            "fitted loss G (T - T_amb) (W)",
+            "measured environmental loss (W)",
+            "heater power residual (sigma)",
+        ],
+        rows,
+    )
+    v["calibration_cd"] = f"{cd:.3f} ± {se_cd:.3f}"
+    v["calibration_g"] = f"{g:.4f} ± {se_g:.4f} W/K"
+    k_tau = float(sc.get("thruster.heater.gain_k_w_s")) * float(sc.get("thruster.heater.time_constant_s"))
+    v["calibration_g_over_23"] = f"{g * k_tau:.0f}"
+    v.claim(max(abs(r[0]), abs(r[2])) > 3.0, "validation.md §15", "one discharge coefficient misses a chip's flow by more than 3 sigma")
+    v.claim(max(abs(r[1]), abs(r[3])) < 2.0, "validation.md §15", "one loss conductance fits both chips' heater powers within 2 sigma")
+    v.claim(all(abs(float(x[3]) / float(x[4]) - 1.0) < 0.1 for x in rows), "validation.md §15", "the fitted loss is within 10 % of the measured one")
+
+
 def compute(runs: Runs) -> Values:
     v = Values()
     fig3(v)
@@ -1283,6 +1355,7 @@ def compute(runs: Runs) -> Values:
     datasheet(v)
     fast_stepping(v)
     basilisk_cosim(v)
+    calibration(v)
     return v
 
 

@@ -17,6 +17,9 @@
    step on vlm's thrusters (``vlm.basilisk.VlmThrusters``, with and without the
    per-thruster messages) against Basilisk alone with its ideal thrusters at 5 ms and at
    the 0.25 ms they need (median of 3), each Basilisk run timed alone.
+6. ``calibration``: ``examples/calibrate_thrust_stand.py``'s fit of three parameters to a
+   synthetic 10 s thrust-stand trace (median of 3; issue 26 asks for under a minute on two
+   cores).
 
 Run: ``.venv/bin/python benches/python/bench_python.py`` (``make bench`` installs the
 module from a release build first; numbers depend on the build profile, see
@@ -159,6 +162,24 @@ def basilisk_bench(duration_s: float, repeats: int) -> None:
     print(f"| same, Basilisk alone, ideal thrusters at 0.25 ms | {t_fine:.3f} s | {duration_s / t_fine:.0f}x real time |")
 
 
+def calibration_bench(duration_s: float, repeats: int) -> None:
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+    import calibrate_thrust_stand as stand
+
+    sc = stand.stand(duration_s)
+    trace, _ = stand.synthetic_test(sc)
+    times, runs = [], 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fit = vlm.calibrate(sc, trace, stand.PARAMETERS)
+        times.append(time.perf_counter() - t0)
+        runs = fit.runs
+    print(f"| calibration, 3 parameters, {duration_s:g} s trace at 1 kHz | {statistics.median(times):.2f} s | {runs} runs, {len(fit.cost_history)} evaluations |")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, 2 fast ones of 2 s, no repetitions")
@@ -170,3 +191,4 @@ if __name__ == "__main__":
     scipy_bench(repeats=1 if args.quick else 3)
     stepping_bench(duration_s=2.0 if args.quick else 60.0, repeats=1 if args.quick else 3)
     basilisk_bench(duration_s=1.0 if args.quick else 80.0, repeats=1 if args.quick else 3)
+    calibration_bench(duration_s=2.0 if args.quick else 10.0, repeats=1 if args.quick else 3)

@@ -41,7 +41,13 @@ Control of Vaporizing Liquid Microthrusters", IEEE TCST 2018.
 - :func:`characterize`: the thruster datasheet (impulse bit against on-time, minimum
   impulse bit, delays, rise and fall times, steady thrust and Isp against duty) as numpy
   tables (:class:`Datasheet`); :mod:`vlm.basilisk` exports it as a Basilisk thruster
-  (Basilisk itself is imported only when a function of it needs Basilisk).
+  (Basilisk itself is imported only when a function of it needs Basilisk), and
+  ``vlm.basilisk.VlmThrusters`` puts vlm's thrusters inside a Basilisk simulation.
+- :func:`calibrate`: fits a scenario's parameters to test data (thrust-stand traces,
+  :class:`vlm.calibration.Trace`; measured operating points,
+  :class:`vlm.calibration.OperatingPoints`) by bounded least squares (SciPy), with standard
+  errors, correlations and the parameters the data cannot determine
+  (:class:`vlm.calibration.Calibration`).
 
 Installed from the registry as ``pip install vlm-propulsion`` (the name ``vlm`` there is an
 unrelated project); the import name is ``vlm``. The package's optional extras (``dask``,
@@ -67,7 +73,8 @@ dtype or shape) raise the built-in :class:`ValueError` or :class:`TypeError`; Ct
 during a run or a sweep raises :class:`KeyboardInterrupt`.
 """
 
-from vlm import basilisk, measured, saturation, sensitivity
+from vlm import basilisk, calibration, measured, saturation, sensitivity
+from vlm.calibration import calibrate
 from vlm.datasheet import Datasheet, characterize
 from vlm._vlm import (
     ChannelModel,
@@ -101,6 +108,8 @@ __all__ = [
     "__version__",
     "attitude_matrices",
     "basilisk",
+    "calibrate",
+    "calibration",
     "linearize",
     "measured",
     "characterize",

@@ -376,6 +376,8 @@ def sweep(
     client: Any = None,
     store: str | os.PathLike[str] | None = None,
     chunk_size: int | None = None,
+    signals: Sequence[str] | None = None,
+    log_rate_hz: float | None = None,
 ) -> Result:
     """Runs one variant of ``scenario`` per element of the override sequences.
 
@@ -408,6 +410,10 @@ def sweep(
       runs only the others; a store of another sweep is a ``ValueError``. Read it with
       ``pandas.read_parquet(store)``.
     - ``chunk_size``: variants per chunk (default 64; only with ``client`` or ``store``).
+    - ``signals``: names of ``Run.signals`` to record in each run, at ``log_rate_hz``
+      (default 100 Hz, at most the PWM frequency): ``signal.time_s`` and ``signal.<name>``,
+      2-D arrays of one row per run (NaN after a shorter run's end and in a failed run's
+      row). Local sweeps only (not with ``client`` or ``store``).
 
     Raises what the local sweep raises for bad arguments (``ScenarioError`` for an unknown
     path, ``ValueError`` for unequal lengths, ``TypeError`` for values that are not
@@ -418,12 +424,17 @@ def sweep(
         raise ValueError(f"chunk_size = {chunk_size!r}: must be an int >= 1 (or None for {DEFAULT_CHUNK_SIZE})")
     if chunk_size is not None and client is None and store is None:
         raise ValueError("chunk_size: only used with client= or store= (a local sweep is one chunk)")
+    recorded: dict[str, Any] = {}
+    if signals is not None or log_rate_hz is not None:
+        if client is not None or store is not None:
+            raise ValueError("signals: recorded signals are returned by local sweeps only (not with client= or store=)")
+        recorded = {"signals": None if signals is None else list(signals), "log_rate_hz": log_rate_hz}
     if client is None and store is None:
         n_runs = _n_runs(overrides)
         report, bar = _reporter(progress, n_runs)
         try:
             if report is None:
-                return _vlm_sweep(scenario, overrides, threads=threads, window_start_s=window_start_s)
+                return _vlm_sweep(scenario, overrides, threads=threads, window_start_s=window_start_s, **recorded)
             call = report
             return _vlm_sweep(
                 scenario,
@@ -431,6 +442,7 @@ def sweep(
                 threads=threads,
                 window_start_s=window_start_s,
                 progress=lambda done, failed: call(done, failed, n_runs),
+                **recorded,
             )
         finally:
             if bar is not None:

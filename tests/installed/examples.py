@@ -21,6 +21,7 @@ from tally import Tally  # beside this script
 #: Each example's arguments here, and what it must write (relative to the working directory).
 RUNS: dict[str, tuple[list[str], list[str]]] = {
     "basilisk_cosim.py": (["--duration", "5", "--out", "cosim.png"], ["cosim.png"]),
+    "calibrate_thrust_stand.py": (["--duration", "3", "--out", "calibration.png"], ["calibration.png"]),
     "design_valve_pi.py": ([], []),
     "energy_figure.py": (["--duration", "5", "--out", "energy.png"], ["energy.png"]),
     "monte_carlo_dispersion.py": (["--runs", "8", "--duration", "20", "--plot", "dispersion.png"], ["dispersion.png"]),

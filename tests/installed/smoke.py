@@ -201,6 +201,8 @@ def _missing_extras() -> None:
     expect_import_error("basilisk", lambda: vlm.basilisk.thruster_config(doc))
     expect_import_error("basilisk", lambda: vlm.basilisk.pulse_impulses(doc, [0.01], step_s=1e-3))
     expect_import_error("basilisk", lambda: vlm.basilisk.VlmThrusters)
+    trace = vlm.calibration.Trace([0.0, 0.01], {"thruster0.thrust_n": [0.0, 0.0]}, {"thruster0.thrust_n": 1e-5})
+    expect_import_error("scipy", lambda: vlm.calibrate(sc, trace, {"thruster.discharge_coefficient": (0.3, 1.0)}))
 
 
 def main() -> int:

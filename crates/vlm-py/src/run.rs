@@ -66,6 +66,18 @@ impl Recording {
         &self.layout.names
     }
 
+    /// The times of the samples, s.
+    pub fn times(&self) -> &[f64] {
+        &self.t
+    }
+
+    /// The recorded values of signal `name`, or `None` if there is no such signal.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let n = self.layout.names.len();
+        let j = self.layout.names.iter().position(|x| x == name)?;
+        Some((0..self.t.len()).map(|i| self.rows[i * n + j]).collect())
+    }
+
     /// The last recorded sample: its time and its row (in [`Self::names`] order).
     pub fn last(&self) -> Option<(f64, &[f64])> {
         let n = self.layout.names.len();

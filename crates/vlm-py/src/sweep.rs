@@ -10,13 +10,13 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyString};
 use rayon::prelude::*;
 use serde_json::Value;
-use vlm_core::scenario::RecorderParams;
+use vlm_core::scenario::{RecorderParams, Scenario};
 use vlm_core::system::model::TANK_LIQUID;
 use vlm_core::system::simulation::EnergySummary;
 use vlm_core::system::{CheckedScenario, RunSummary, Simulation};
@@ -25,6 +25,7 @@ use vlm_core::thruster::nozzle::STANDARD_GRAVITY_M_S2;
 use crate::errors::RunError;
 use crate::interrupt::{self, Cancellable};
 use crate::json;
+use crate::run::Recording;
 use crate::scenario::{self, Override, PyScenario};
 
 /// Names of the window fields, in the order of [`Window::values`].
@@ -115,14 +116,27 @@ fn window_values(start: Option<Totals>, end: Totals) -> [f64; 5] {
     [a.time_s, impulse / dt, isp, expelled / dt, (a.tank_kg - end.tank_kg) / dt]
 }
 
-/// One run's outcome: its summary, window means and warnings, or why it failed.
-type Outcome = Result<(RunSummary, [f64; 5], String), RunError>;
+/// The recorded signals of one run: the sample times, then one column per requested
+/// signal (empty when none were asked for).
+type Traces = Vec<Vec<f64>>;
 
-/// One run: the summary and the window means.
+/// One run's outcome: its summary, window means, warnings and recorded signals, or why it
+/// failed.
+type Outcome = Result<(RunSummary, [f64; 5], String, Traces), RunError>;
+
+/// What a sweep records of each run: the signals (names of `Run.signals`) at a rate.
+#[derive(Debug, Clone)]
+struct Recorded {
+    names: Vec<String>,
+    rate_hz: f64,
+}
+
+/// One run: the summary, the window means and, with `recorded`, the signals asked for.
 fn run_one(
     base: &Value,
     overrides: &[(&Override, &Value)],
     window_start_s: Option<f64>,
+    recorded: Option<&Recorded>,
     cancel: &AtomicBool,
 ) -> Outcome {
     let interrupted =
@@ -131,13 +145,17 @@ fn run_one(
         return Err(interrupted());
     }
     let mut sc = scenario::apply(base, overrides)?;
-    // Nothing is recorded; the summary does not depend on the recorder.
-    sc.recorder = RecorderParams { rate_hz: 1e-6, pwm_edges: false, ..sc.recorder };
+    // Without signals nothing is recorded; the summary does not depend on the recorder.
+    let rate_hz = recorded.map_or(1e-6, |r| r.rate_hz);
+    sc.recorder = RecorderParams { rate_hz, pwm_edges: false, ..sc.recorder };
     let checked = CheckedScenario::new(sc)?;
     let warnings = checked.warnings().iter().map(ToString::to_string).collect::<Vec<_>>().join("; ");
     let mut sim = Simulation::new(&checked)?;
     let sc = checked.scenario();
-    let mut observer = Cancellable { cancel };
+    let mut recording = match recorded {
+        Some(_) => Some(Recording::new(sc)?),
+        None => None,
+    };
     let start = Instant::now();
     let tol = 1e-9 / sc.valve.pwm_frequency_hz;
     let mut window_start = None;
@@ -154,10 +172,25 @@ fn run_one(
         if cancel.load(Ordering::Relaxed) {
             return Err(interrupted());
         }
-        sim.step_period(&mut observer)?;
+        // `step`, not `step_period`: the period that ends the run records its last sample.
+        match recording.as_mut() {
+            Some(r) => sim.step(&mut r.observer(cancel))?,
+            None => sim.step_period(&mut Cancellable { cancel })?,
+        }
     }
     let summary = sim.summary(start.elapsed().as_secs_f64());
-    Ok((summary, window_values(window_start, Totals::of(&sim)), warnings))
+    let traces = match (recording, recorded) {
+        (Some(r), Some(want)) => {
+            r.check()?;
+            let mut columns = vec![r.times().to_vec()];
+            for name in &want.names {
+                columns.push(r.column(name).unwrap_or_default());
+            }
+            columns
+        }
+        _ => Vec::new(),
+    };
+    Ok((summary, window_values(window_start, Totals::of(&sim)), warnings, traces))
 }
 
 /// The scalar fields of the summary, in the order of its JSON object, and whether each is
@@ -240,6 +273,10 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 ///   `window.nozzle_mass_flow_kg_s` and `window.valve_mass_flow_kg_s` (the tank's outflow),
 ///   computed from the integrated impulse and masses (exact, not sampled).
 ///
+/// - with `signals` (names of `Run.signals`): each run recorded at `log_rate_hz` (default
+///   100 Hz, at most the PWM frequency), `signal.time_s` and `signal.<name>` as 2-D arrays
+///   of one row per run (NaN after a shorter run's last sample, and in a failed run's row).
+///
 /// The wall-clock fields (`wall_time_s`, `real_time_factor`) are the only ones that vary
 /// between identical runs.
 ///
@@ -254,11 +291,13 @@ fn column(path: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<Result<Value, R
 /// progress bar on it).
 ///
 /// Raises `ScenarioError` for a path that does not exist, `ValueError` for sequences of
-/// unequal length, an empty `overrides`, `threads` < 1 or a bad `window_start_s`,
+/// unequal length, an empty `overrides`, `threads` < 1, a bad `window_start_s`, a signal
+/// that no run records (naming the ones that exist) or a `log_rate_hz` above the PWM rate,
 /// `TypeError` for values that are not sequences of JSON-like values, a `threads` that is
 /// not an int or a `progress` that is not callable.
 #[pyfunction]
-#[pyo3(signature = (scenario, overrides, *, threads = None, window_start_s = None, progress = None))]
+#[pyo3(signature = (scenario, overrides, *, threads = None, window_start_s = None, progress = None, signals = None, log_rate_hz = None))]
+#[allow(clippy::too_many_arguments, reason = "a Python function's keyword arguments")]
 pub fn sweep<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyScenario>,
@@ -266,6 +305,8 @@ pub fn sweep<'py>(
     threads: Option<&Bound<'py, PyAny>>,
     window_start_s: Option<f64>,
     progress: Option<&Bound<'py, PyAny>>,
+    signals: Option<Vec<String>>,
+    log_rate_hz: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let threads = threads_arg(threads)?;
     let progress = progress.filter(|p| !p.is_none());
@@ -282,6 +323,7 @@ pub fn sweep<'py>(
     {
         return Err(PyValueError::new_err(format!("window_start_s = {t0}: must be finite and >= 0")));
     }
+    let recorded = recorded_signals(&scenario.get().inner, signals, log_rate_hz)?;
     let base = scenario::to_value(&scenario.get().inner);
     let mut paths = Vec::new();
     let mut columns = Vec::new();
@@ -334,14 +376,13 @@ pub fn sweep<'py>(
                 Err(e) => return Err(e.clone()),
             }
         }
-        catch_unwind(AssertUnwindSafe(|| run_one(&base, &row, window_start_s, cancel))).unwrap_or_else(
-            |payload| {
+        catch_unwind(AssertUnwindSafe(|| run_one(&base, &row, window_start_s, recorded.as_ref(), cancel)))
+            .unwrap_or_else(|payload| {
                 Err(RunError::simulation(format!(
                     "vlm internal error (panic): {}",
                     interrupt::panic_message(payload.as_ref())
                 )))
-            },
-        )
+            })
     };
     let work = |cancel: &AtomicBool| {
         pool.install(|| {
@@ -360,15 +401,59 @@ pub fn sweep<'py>(
     };
     let results = interrupt::run_with_poll(py, work, || report(false))?;
     report(true)?;
-    result_dict(py, &results, window_start_s.is_some())
+    result_dict(py, &results, window_start_s.is_some(), recorded.as_ref())
+}
+
+/// Checks the signals a sweep records against those of the scenario's runs (a run of the
+/// scenario's thrusters; variants keep the thruster count) and the rate.
+fn recorded_signals(
+    scenario: &Scenario,
+    signals: Option<Vec<String>>,
+    log_rate_hz: Option<f64>,
+) -> PyResult<Option<Recorded>> {
+    let Some(names) = signals else {
+        if log_rate_hz.is_some() {
+            return Err(PyValueError::new_err("log_rate_hz: only with signals= (what the sweep records)"));
+        }
+        return Ok(None);
+    };
+    if names.is_empty() {
+        return Err(PyValueError::new_err(
+            "signals = []: give at least one name of Run.signals (or leave it out)",
+        ));
+    }
+    let known = Recording::new(scenario)?;
+    for name in &names {
+        if !known.names().iter().any(|n| n == name) {
+            return Err(PyValueError::new_err(format!(
+                "signals: '{name}' is not a signal of this scenario's runs (Run.signals has: {})",
+                known.names().join(", ")
+            )));
+        }
+    }
+    let f_pwm_hz = scenario.valve.pwm_frequency_hz;
+    let rate_hz = match log_rate_hz {
+        Some(r) => {
+            RecorderParams::check_requested_rate("log_rate_hz", r, f_pwm_hz)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            r
+        }
+        None => crate::run::DEFAULT_LOG_RATE_HZ.min(f_pwm_hz),
+    };
+    Ok(Some(Recorded { names, rate_hz }))
 }
 
 /// The dict of arrays `sweep` returns (see there), from the runs' outcomes in input order.
-fn result_dict<'py>(py: Python<'py>, results: &[Outcome], window: bool) -> PyResult<Bound<'py, PyDict>> {
+fn result_dict<'py>(
+    py: Python<'py>,
+    results: &[Outcome],
+    window: bool,
+    recorded: Option<&Recorded>,
+) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let summaries: Vec<Option<Value>> = results
         .iter()
-        .map(|r| r.as_ref().ok().map(|(s, _, _)| serde_json::to_value(s).unwrap_or(Value::Null)))
+        .map(|r| r.as_ref().ok().map(|(s, _, _, _)| serde_json::to_value(s).unwrap_or(Value::Null)))
         .collect();
     for (field, is_text) in scalar_fields() {
         if is_text {
@@ -395,7 +480,7 @@ fn result_dict<'py>(py: Python<'py>, results: &[Outcome], window: bool) -> PyRes
     if window {
         for (k, name) in WINDOW_FIELDS.iter().enumerate() {
             let values: Vec<f64> =
-                results.iter().map(|r| r.as_ref().map_or(f64::NAN, |(_, w, _)| w[k])).collect();
+                results.iter().map(|r| r.as_ref().map_or(f64::NAN, |(_, w, _, _)| w[k])).collect();
             out.set_item(*name, PyArray1::from_vec(py, values))?;
         }
     }
@@ -403,8 +488,26 @@ fn result_dict<'py>(py: Python<'py>, results: &[Outcome], window: bool) -> PyRes
         results.iter().map(|r| r.as_ref().err().map(RunError::describe).unwrap_or_default()).collect();
     let errors: Vec<&str> = errors.iter().map(String::as_str).collect();
     out.set_item("error", str_array(py, &errors)?)?;
-    let warnings: Vec<&str> = results.iter().map(|r| r.as_ref().map_or("", |(_, _, w)| w.as_str())).collect();
+    let warnings: Vec<&str> =
+        results.iter().map(|r| r.as_ref().map_or("", |(_, _, w, _)| w.as_str())).collect();
     out.set_item("warning", str_array(py, &warnings)?)?;
+    if let Some(want) = recorded {
+        let width =
+            results.iter().filter_map(|r| r.as_ref().ok()).map(|(_, _, _, t)| t[0].len()).max().unwrap_or(0);
+        let names = std::iter::once("time_s").chain(want.names.iter().map(String::as_str));
+        for (j, name) in names.enumerate() {
+            let rows: Vec<Vec<f64>> = results
+                .iter()
+                .map(|r| {
+                    let mut row = r.as_ref().map_or_else(|_| Vec::new(), |(_, _, _, t)| t[j].clone());
+                    row.resize(width, f64::NAN);
+                    row
+                })
+                .collect();
+            let array = PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            out.set_item(format!("signal.{name}"), array)?;
+        }
+    }
     Ok(out)
 }
 

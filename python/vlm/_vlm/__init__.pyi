@@ -170,6 +170,8 @@ def sweep(
     threads: int | None = None,
     window_start_s: float | None = None,
     progress: Callable[[int, int], object] | None = None,
+    signals: Sequence[str] | None = None,
+    log_rate_hz: float | None = None,
 ) -> dict[str, npt.NDArray[Any]]: ...
 
 class _HeaterPower(TypedDict):
