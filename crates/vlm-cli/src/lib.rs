@@ -84,6 +84,17 @@ enum Command {
     /// at several tank pressures (JSON and CSV tables, a summary, PNG plots).
     #[command(after_help = CHARACTERIZE_AFTER_HELP)]
     Characterize(CharacterizeArgs),
+    /// Print a Foxglove layout for the logs of a scenario (Layouts > Import from file): the 3D
+    /// view of the body and its thrusters, thrust and chamber pressure per thruster, the
+    /// tank, the attitude error, the Log panel.
+    Layout {
+        /// Scenario file (JSON); without it, the built-in paper scenario.
+        #[arg(value_name = "FILE")]
+        file: Option<PathBuf>,
+        /// Write the layout to this file instead of stdout.
+        #[arg(short, long, value_name = "LAYOUT.json")]
+        output: Option<PathBuf>,
+    },
     /// Print a built-in scenario in full (every field), as a starting point to edit.
     #[command(after_help = SCENARIO_AFTER_HELP)]
     Scenario {
@@ -197,6 +208,25 @@ fn check(files: &[PathBuf]) -> Result<(), CliError> {
     first_error.map_or(Ok(()), |e| Err(CliError::Input(e)))
 }
 
+/// `vlm layout`: the Foxglove layout of the scenario's log, to stdout or `output`.
+fn layout(file: Option<&std::path::Path>, output: Option<&std::path::Path>) -> Result<(), CliError> {
+    let loaded = input::load(file)?;
+    let value = messages::layout::layout(loaded.scenario.thrusters.len());
+    let text = format!("{}\n", serde_json::to_string_pretty(&value).unwrap_or_default());
+    match output {
+        None => {
+            run::print_stdout(&text);
+            Ok(())
+        }
+        Some(path) => std::fs::write(path, text).map_err(|e| {
+            CliError::from(InputError::Output {
+                path: path.to_owned(),
+                reason: format!("cannot write the layout: {e}"),
+            })
+        }),
+    }
+}
+
 /// Runs the command; `Err` carries the exit code, its message already printed.
 fn dispatch(cli: Cli) -> u8 {
     let result = match cli.command {
@@ -230,6 +260,7 @@ fn dispatch(cli: Cli) -> u8 {
             run::print_stdout(&format!("{text}\n"));
             Ok(())
         }
+        Command::Layout { file, output } => layout(file.as_deref(), output.as_deref()),
         Command::Scenario { name } => {
             // clap admits only the built-in names; each parses (vlm-core's tests).
             let text = builtin::text(&name).unwrap_or_default();

@@ -38,6 +38,7 @@ use mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
 use serde::Serialize;
 use vlm_core::system::Sample;
 
+use crate::messages::layout::topics;
 use crate::messages::{self, FrameTransform, Level, LogMsg, SchemaDef, Stamped};
 
 /// Message encoding of every channel.
@@ -222,20 +223,20 @@ impl<W: Write + Seek> McapLog<W> {
         let mut thruster_ch = Vec::with_capacity(n);
         let mut valve_ch = Vec::with_capacity(n);
         for c in 0..n {
-            thruster_ch.push(add_channel(&mut w, thruster, &format!("/thruster/{c}"))?);
+            thruster_ch.push(add_channel(&mut w, thruster, &topics::thruster(c))?);
         }
         for c in 0..n {
-            valve_ch.push(add_channel(&mut w, valve, &format!("/valve/{c}"))?);
+            valve_ch.push(add_channel(&mut w, valve, &topics::valve(c))?);
         }
         let mut channels = Channels {
-            tank: add_channel(&mut w, tank, "/tank")?,
+            tank: add_channel(&mut w, tank, topics::TANK)?,
             thruster: thruster_ch,
             valve: valve_ch,
-            attitude: add_channel(&mut w, attitude, "/attitude")?,
-            control: add_channel(&mut w, control, "/control")?,
-            totals: add_channel(&mut w, totals, "/totals")?,
-            tf: add_channel(&mut w, tf, "/tf")?,
-            log: add_channel(&mut w, log, "/log")?,
+            attitude: add_channel(&mut w, attitude, topics::ATTITUDE)?,
+            control: add_channel(&mut w, control, topics::CONTROL)?,
+            totals: add_channel(&mut w, totals, topics::TOTALS)?,
+            tf: add_channel(&mut w, tf, topics::TF)?,
+            log: add_channel(&mut w, log, topics::LOG)?,
         };
         let mut writer = Chunked { writer: w, open_bytes: 0 };
         let mut buf = Vec::with_capacity(1024);

@@ -1,7 +1,8 @@
 //! The log's message types (JSON-encoded) and their JSON Schemas, by concern:
 //! [`payloads`] (the `vlm.*` message of each part of a sample, the core's part serialised
 //! as it is, and the rounding of its floats), [`foxglove`] (Foxglove's `Time`, `FrameTransform` and `Log`, with their
-//! schemas) and [`schemas`] (the generated `vlm.*` schemas and the field descriptions).
+//! schemas), [`schemas`] (the generated `vlm.*` schemas and the field descriptions) and
+//! [`layout`] (the topic names, and a Foxglove layout of them).
 //!
 //! The `vlm.*` schemas are generated from the serde value of a default message, so they
 //! always describe exactly the fields written; each field gets a description from
@@ -9,6 +10,7 @@
 //! `foxglove.FrameTransform` and `foxglove.Log`.
 
 pub mod foxglove;
+pub mod layout;
 pub mod payloads;
 pub mod schemas;
 
