@@ -21,7 +21,7 @@ PYTHON ?= python3
 VENV ?= .venv
 # Loose pins; mirror pyproject.toml ([build-system] and the `test` extra).
 VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7" \
-	"dask>=2024.8" "distributed>=2024.8" "pyarrow>=14" "tqdm>=4.66" "control>=0.10.1" "bsk>=2.12.1,<3"
+	"dask>=2024.8" "distributed>=2024.8" "pyarrow>=14" "tqdm>=4.66" "control>=0.10.1" "bsk>=2.12.1,<3" "fmpy>=0.3.20"
 
 VENV_PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.stamp
@@ -108,6 +108,10 @@ typecheck: $(VENV_STAMP)
 wheel: $(VENV_STAMP)
 	$(call STAGE,"the abi3 wheel (release build) and the sdist into $(DIST)/")
 	rm -f $(DIST)/vlm_propulsion-*
+	# The FMU's binary (`vlm fmu`) travels in the wheel as package data, stripped.
+	$(CARGO) build --release $(CARGO_LOCKED) -p vlm-fmu
+	mkdir -p python/vlm/fmu
+	strip -o python/vlm/fmu/vlm_thrusters.so target/release/libvlm_fmu.so
 	$(VENV)/bin/maturin build --release $(CARGO_LOCKED) --out $(DIST)
 	$(VENV)/bin/maturin sdist --out $(DIST)
 	@$(VENV_PY) -c "import pathlib; [print(f'{p}: {p.stat().st_size / 1e6:.1f} MB') for p in sorted(pathlib.Path('$(DIST)').glob('vlm_propulsion-*'))]"

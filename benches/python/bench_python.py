@@ -20,6 +20,8 @@
 6. ``calibration``: ``examples/calibrate_thrust_stand.py``'s fit of three parameters to a
    synthetic 10 s thrust-stand trace (median of 3; issue 26 asks for under a minute on two
    cores).
+7. ``fmu``: the FMU of the paper's propulsion system stepped at 5 ms through FMPy against the
+   stepping API (the cost per step of each, issue 24).
 
 Run: ``.venv/bin/python benches/python/bench_python.py`` (``make bench`` installs the
 module from a release build first; numbers depend on the build profile, see
@@ -32,6 +34,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 
@@ -180,6 +183,63 @@ def calibration_bench(duration_s: float, repeats: int) -> None:
     print(f"| calibration, 3 parameters, {duration_s:g} s trace at 1 kHz | {statistics.median(times):.2f} s | {runs} runs, {len(fit.cost_history)} evaluations |")
 
 
+def fmu_bench(duration_s: float, repeats: int) -> None:
+    """The FMU (``vlm fmu`` of the paper's propulsion system, duty inputs) stepped at 5 ms by
+    FMPy's step API, against ``vlm.Simulation`` stepped period by period, the same duty."""
+    import json
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    root = Path(__file__).resolve().parents[2]
+    vlm_bin = next((p for p in (root / "target" / "release" / "vlm", root / "target" / "debug" / "vlm") if p.is_file()), None)
+    if vlm_bin is None:
+        raise SystemExit("fmu_bench: build the vlm command and the FMU binary first (cargo build -p vlm-cli -p vlm-fmu)")
+    sc = vlm.Scenario.paper().with_overrides({"duration_s": duration_s, "body": "external", "commands": [], "initial.rate_rad_s": [0.0, 0.0, 0.0]})
+    with tempfile.TemporaryDirectory() as d:
+        Path(d, "s.json").write_text(sc.to_json())
+        subprocess.run([str(vlm_bin), "fmu", "s.json", "-o", "s.fmu"], cwd=d, check=True, capture_output=True)
+        fmu = str(Path(d, "s.fmu"))
+        md = fmpy.read_model_description(fmu)
+        unzip = fmpy.extract(fmu)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        duty = [vr[f"thruster{c}.duty"] for c in range(4)]
+        n = round(duration_s / 0.005)
+
+        def through_fmu() -> None:
+            s = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b")
+            s.instantiate()
+            s.enterInitializationMode()
+            s.exitInitializationMode()
+            for k in range(n):
+                s.setFloat64(duty, [0.5] * 4)
+                s.doStep(k * 0.005, 0.005)
+                s.getFloat64([vr["total_impulse_n_s"]])
+            s.terminate()
+            s.freeInstance()
+
+        def through_api() -> None:
+            sim = vlm.Simulation(sc)
+            sim.command("duty", duty=[0.5] * 4)
+            while not sim.finished:
+                sim.step()
+                sim.state
+
+        t_fmu = statistics.median(_timed(through_fmu) for _ in range(repeats))
+        t_api = statistics.median(_timed(through_api) for _ in range(repeats))
+    print(f"| paper propulsion {duration_s:g} s, duty 0.5: stepping API, one period a step | {t_api:.3f} s | {1e6 * t_api / n:.0f} us a step |")
+    print(f"| same through the FMU and FMPy's step API, 5 ms steps | {t_fmu:.3f} s | {1e6 * t_fmu / n:.0f} us a step |")
+
+
+def _timed(f: Any) -> float:
+    t0 = time.perf_counter()
+    f()
+    return time.perf_counter() - t0
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 32 sweep runs, 2 fast ones of 2 s, no repetitions")
@@ -192,3 +252,4 @@ if __name__ == "__main__":
     stepping_bench(duration_s=2.0 if args.quick else 60.0, repeats=1 if args.quick else 3)
     basilisk_bench(duration_s=1.0 if args.quick else 80.0, repeats=1 if args.quick else 3)
     calibration_bench(duration_s=2.0 if args.quick else 10.0, repeats=1 if args.quick else 3)
+    fmu_bench(duration_s=0.5 if args.quick else 60.0, repeats=1 if args.quick else 3)

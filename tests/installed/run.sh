@@ -20,7 +20,7 @@ PYTHON=$1
 DIST=$(cd "$2" && pwd)
 CHECKOUT=$(cd "$3" && pwd)
 DEV_PYTHON=$4
-EXTRAS=plot,control,scipy,pandas,dask,parquet,progress,salib,basilisk
+EXTRAS=plot,control,scipy,pandas,dask,parquet,progress,salib,basilisk,fmu
 
 shopt -s nullglob
 wheels=("$DIST"/vlm_propulsion-*.whl)
@@ -42,7 +42,7 @@ import sys, tarfile, zipfile
 from pathlib import Path
 wheel, sdist, checkout = sys.argv[1:]
 names = zipfile.ZipFile(wheel).namelist()
-need = ["vlm/data/measured_chips.json", "vlm/py.typed", "vlm/_vlm/__init__.pyi", "vlm/_cli.py"]
+need = ["vlm/data/measured_chips.json", "vlm/py.typed", "vlm/_vlm/__init__.pyi", "vlm/_cli.py", "vlm/fmu/vlm_thrusters.so"]
 missing = [n for n in need if n not in names]
 assert not missing, f"the wheel lacks {missing}"
 assert any(n.startswith("vlm/_vlm.") and n.endswith(".so") for n in names), "no extension module in the wheel"

@@ -177,6 +177,27 @@ def the_vlm_command_comes_with_the_package() -> None:
         assert same.stdout == p.stdout
 
 
+@check
+def the_installed_command_builds_an_fmu_with_the_shipped_binary() -> None:
+    import zipfile
+
+    vlm_cmd = Path(sys.executable).parent / "vlm"
+    with tempfile.TemporaryDirectory() as d:
+        p = subprocess.run([str(vlm_cmd), "fmu", "-o", "paper.fmu"], capture_output=True, text=True, check=False, cwd=d)
+        assert p.returncode == 0, p.stderr
+        names = zipfile.ZipFile(Path(d, "paper.fmu")).namelist()
+        assert "binaries/x86_64-linux/vlm_thrusters.so" in names and "modelDescription.xml" in names, names
+        import ctypes
+
+        # The binary loads outside Python's extension (no libpython symbols needed) and is FMI 3.0.
+        import vlm
+
+        binary = Path(str(vlm.__file__)).parent / "fmu" / "vlm_thrusters.so"
+        version = ctypes.CDLL(str(binary)).fmi3GetVersion
+        version.restype = ctypes.c_char_p
+        assert version() == b"3.0"
+
+
 def _missing_extras() -> None:
     import numpy as np
 

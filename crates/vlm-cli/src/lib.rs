@@ -10,6 +10,7 @@
 
 mod characterize;
 mod error;
+mod fmu;
 mod input;
 mod mcap_log;
 mod messages;
@@ -95,6 +96,26 @@ enum Command {
         #[arg(short, long, value_name = "LAYOUT.json")]
         output: Option<PathBuf>,
     },
+    /// Build an FMI 3.0 co-simulation FMU of a scenario's thruster system (for Simulink,
+    /// OpenModelica, FMPy, ...): its valves, chambers, chips and tank (and vlm's body when the
+    /// scenario has it), with valve inputs at one command level.
+    #[command(after_help = FMU_AFTER_HELP)]
+    Fmu {
+        /// Scenario file (JSON); without it, the built-in paper scenario.
+        #[arg(value_name = "FILE")]
+        file: Option<PathBuf>,
+        /// The FMU's path [default: out/<scenario name>.fmu].
+        #[arg(short, long, value_name = "OUT.fmu")]
+        output: Option<PathBuf>,
+        /// The inputs' command level: a duty per valve, an on-time per valve and PWM period,
+        /// or a thrust reference per thruster (vlm's valve loops follow it).
+        #[arg(long, value_enum, default_value = "duty")]
+        input: FmuInput,
+        /// Also a heater power input per thruster (a constant-power drive) instead of the
+        /// scenario's heater drive.
+        #[arg(long)]
+        heater_input: bool,
+    },
     /// Print a built-in scenario in full (every field), as a starting point to edit.
     #[command(after_help = SCENARIO_AFTER_HELP)]
     Scenario {
@@ -102,6 +123,21 @@ enum Command {
         #[arg(value_parser = clap::builder::PossibleValuesParser::new(builtin::names()))]
         name: String,
     },
+}
+
+const FMU_AFTER_HELP: &str = "\
+The FMU's valves are its inputs' from t = 0: the scenario's commands that drive them
+(attitude, torque, thrust, duty, on_time) are left out; heater and fault commands stay. A
+communication step must be a whole number of PWM periods (valve.pwm_frequency_hz); another
+is refused with an error status and a message. Variables, units and the rest: docs/model.md
+section 16. The binary is the vlm-fmu library beside this program, or VLM_FMU_BINARY.";
+
+/// `vlm fmu --input`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum FmuInput {
+    Duty,
+    OnTime,
+    Thrust,
 }
 
 const CHARACTERIZE_AFTER_HELP: &str = "\
@@ -260,6 +296,16 @@ fn dispatch(cli: Cli) -> u8 {
             run::print_stdout(&format!("{text}\n"));
             Ok(())
         }
+        Command::Fmu { file, output, input, heater_input } => fmu::run(&fmu::FmuOptions {
+            file,
+            output,
+            input: match input {
+                FmuInput::Duty => vlm_fmu::variables::InputLevel::Duty,
+                FmuInput::OnTime => vlm_fmu::variables::InputLevel::OnTime,
+                FmuInput::Thrust => vlm_fmu::variables::InputLevel::Thrust,
+            },
+            heater_input,
+        }),
         Command::Layout { file, output } => layout(file.as_deref(), output.as_deref()),
         Command::Scenario { name } => {
             // clap admits only the built-in names; each parses (vlm-core's tests).

@@ -285,20 +285,6 @@ impl ser::SerializeStruct for &mut Flattener {
     }
 }
 
-fn component_name(field: &str, i: usize) -> String {
-    const QUATERNION: [&str; 4] = ["w", "x", "y", "z"];
-    const EULER: [&str; 3] = ["roll", "pitch", "yaw"];
-    const AXES: [&str; 3] = ["x", "y", "z"];
-    let names: &[&str] = if field.contains("quaternion") {
-        &QUATERNION
-    } else if field.contains("euler") {
-        &EULER
-    } else {
-        &AXES
-    };
-    names.get(i).map_or_else(|| i.to_string(), |s| (*s).to_owned())
-}
-
 /// The signal name of a sample's field path (`None`: not a signal).
 pub fn signal_name(path: &[Seg]) -> Option<String> {
     match path {
@@ -325,7 +311,7 @@ fn append(s: &mut String, mut parent: &str, rest: &[Seg]) {
                 s.push_str(f);
                 parent = f;
             }
-            Seg::Index(i) => s.push_str(&component_name(parent, *i)),
+            Seg::Index(i) => s.push_str(&vlm_core::system::sample::component_name(parent, *i)),
         }
     }
 }

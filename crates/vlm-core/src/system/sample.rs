@@ -45,10 +45,50 @@ impl<const N: usize> FieldLen for [f64; N] {
     const LEN: usize = N;
 }
 
+/// The numbers of a field, in order.
+pub trait FieldNumbers {
+    /// Appends the field's numbers to `out`.
+    fn push_to(&self, out: &mut Vec<f64>);
+}
+
+impl FieldNumbers for f64 {
+    fn push_to(&self, out: &mut Vec<f64>) {
+        out.push(*self);
+    }
+}
+
+impl<const N: usize> FieldNumbers for [f64; N] {
+    fn push_to(&self, out: &mut Vec<f64>) {
+        out.extend_from_slice(self);
+    }
+}
+
+/// The name of component `i` of the array field `field`: quaternions `w x y z`, Euler angles
+/// `roll pitch yaw`, other 3-vectors `x y z` (body axes); anything else its index. The one
+/// rule by which Python's signals and the FMU's variables name a vector's components
+/// (`attitude.quaternion.w`, `thruster0.force_n.x`).
+pub fn component_name(field: &str, i: usize) -> String {
+    const QUATERNION: [&str; 4] = ["w", "x", "y", "z"];
+    const EULER: [&str; 3] = ["roll", "pitch", "yaw"];
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    let names: &[&str] = if field.contains("quaternion") {
+        &QUATERNION
+    } else if field.contains("euler") {
+        &EULER
+    } else {
+        &AXES
+    };
+    names.get(i).map_or_else(|| i.to_string(), |s| (*s).to_owned())
+}
+
 /// A part of a [`Sample`]: a flat struct of numbers and fixed-size arrays of numbers.
 pub trait SamplePart: Serialize + Default + Copy {
     /// The fields, in serialisation order.
     const FIELDS: &'static [FieldDoc];
+
+    /// Appends every field's numbers to `out`, in the order of [`Self::FIELDS`] (an array
+    /// field's components in order).
+    fn push_numbers(&self, out: &mut Vec<f64>);
 
     /// Serialises every field into `st` (a struct being written by the caller, which may
     /// add fields of its own, such as a time stamp).
@@ -85,6 +125,10 @@ macro_rules! sample_part {
             fn serialize_fields<S: SerializeStruct>(&self, st: &mut S) -> Result<(), S::Error> {
                 $( st.serialize_field(stringify!($field), &self.$field)?; )+
                 Ok(())
+            }
+
+            fn push_numbers(&self, out: &mut Vec<f64>) {
+                $( FieldNumbers::push_to(&self.$field, out); )+
             }
         }
     };

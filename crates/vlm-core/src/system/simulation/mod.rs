@@ -1090,6 +1090,13 @@ impl Simulation {
         each!(&self.inner, e => e.period_s())
     }
 
+    /// The sample of the state now (the recorder takes its samples at period starts, when a
+    /// sample is due; this is the one it would take at the run's time now), with the coil
+    /// voltage of the current duty. Changes nothing.
+    pub fn sample_now(&self) -> Sample {
+        each!(&self.inner, e => e.sample_at(e.time_s(), &e.voltages_at_start()))
+    }
+
     /// The scenario being run.
     pub fn scenario(&self) -> &Scenario {
         each!(&self.inner, e => e.scenario())

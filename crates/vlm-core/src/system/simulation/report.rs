@@ -70,6 +70,12 @@ where
     }
 
     pub(super) fn fill_sample(&mut self, t: f64, voltages: &[f64; MAX_THRUSTERS]) {
+        self.sample = self.sample_at(t, voltages);
+    }
+
+    /// The sample at time `t` of the state now with the coil `voltages`, from the last
+    /// sample's fields that the state does not give.
+    pub(super) fn sample_at(&self, t: f64, voltages: &[f64; MAX_THRUSTERS]) -> crate::system::Sample {
         let mut d = State::zeros();
         let mut sample = self.sample;
         let feeds = self.tank_dry_at_s.is_none_or(|t_dry| t < t_dry);
@@ -92,7 +98,7 @@ where
             [self.torque_cmd_n_m[0], self.torque_cmd_n_m[1], self.torque_cmd_n_m[2]];
         sample.attitude.unmet_torque_n_m =
             [self.unmet_torque_n_m[0], self.unmet_torque_n_m[1], self.unmet_torque_n_m[2]];
-        self.sample = sample;
+        sample
     }
 
     pub(super) fn time_ns(t: f64) -> u64 {
