@@ -134,18 +134,25 @@ def test_the_body_takes_exactly_vlms_impulse_at_every_step(alone: vlm.Run, task_
     assert run.summary["propellant_expelled_kg"] == pytest.approx(alone.summary["propellant_expelled_kg"], rel=1e-12)
 
 
-def test_the_thruster_messages_are_the_steps_means() -> None:
-    """The THROutputMsg of each thruster sums to the force and torque messages, and the
-    config message carries the scenario's layout."""
+def pulses_into_vlm(pulses: list[tuple[float, list[float]]]) -> tuple[Any, VlmThrusters]:
+    """A Basilisk simulation of a pulse train into the module alone, set up to run 50 ms."""
     sim = SimulationBaseClass.SimBaseClass()
     sim.CreateNewProcess("p").addTask(sim.CreateNewTask("dyn", macros.sec2nano(PERIOD_S)))
-    pulses = PulseTrain([(0.0, [5e-3, 5e-3, 0.0, 2e-3])])
+    train = PulseTrain(pulses)
     thrusters = VlmThrusters(scenario(), PERIOD_S)
-    thrusters.onTimeInMsg.subscribeTo(pulses.onTimeOutMsg)
-    sim.AddModelToTask("dyn", pulses, None, 20)
+    thrusters.onTimeInMsg.subscribeTo(train.onTimeOutMsg)
+    sim.AddModelToTask("dyn", train, None, 20)
     sim.AddModelToTask("dyn", thrusters, None, 10)
     sim.InitializeSimulation()
     sim.ConfigureStopTime(macros.sec2nano(0.05))
+    thrusters.pulse_train = train  # kept alive with the module (Basilisk holds no reference)
+    return sim, thrusters
+
+
+def test_the_thruster_messages_are_the_steps_means() -> None:
+    """The THROutputMsg of each thruster sums to the force and torque messages, and the
+    config message carries the scenario's layout."""
+    sim, thrusters = pulses_into_vlm([(0.0, [5e-3, 5e-3, 0.0, 2e-3])])
     sim.ExecuteSimulation()
     outs = [m.read() for m in thrusters.thrusterOutMsgs]
     force = np.sum([o.thrustForce_B for o in outs], axis=0)
@@ -195,15 +202,7 @@ def test_a_bad_message_is_refused_and_the_run_is_left_as_it_was(on_times: list[f
 
 
 def test_inside_basilisk_a_bad_message_stops_the_simulation_with_its_name(capfd: pytest.CaptureFixture[str]) -> None:
-    sim = SimulationBaseClass.SimBaseClass()
-    sim.CreateNewProcess("p").addTask(sim.CreateNewTask("dyn", macros.sec2nano(PERIOD_S)))
-    pulses = PulseTrain([(0.01, [0.0] * 6 + [1e-3])])
-    thrusters = VlmThrusters(scenario(), PERIOD_S)
-    thrusters.onTimeInMsg.subscribeTo(pulses.onTimeOutMsg)
-    sim.AddModelToTask("dyn", pulses, None, 20)
-    sim.AddModelToTask("dyn", thrusters, None, 10)
-    sim.InitializeSimulation()
-    sim.ConfigureStopTime(macros.sec2nano(0.05))
+    sim, thrusters = pulses_into_vlm([(0.01, [0.0] * 6 + [1e-3])])
     with pytest.raises(RuntimeError):
         sim.ExecuteSimulation()
     assert "OnTimeRequest[6] = 0.001 s: the scenario has 4 thrusters" in capfd.readouterr().err

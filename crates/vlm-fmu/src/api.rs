@@ -93,6 +93,14 @@ fn slice_mut<'a, T>(p: *mut T, n: usize) -> Result<&'a mut [T], String> {
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
+/// The value references of a call on scalars: `nValues` must equal `nvr`.
+fn scalars<'a>(function: &str, vr: *const u32, nvr: usize, n_values: usize) -> Result<&'a [u32], String> {
+    if n_values != nvr {
+        return Err(format!("{function}: nValues = {n_values} for nvr = {nvr} (every variable is a scalar)"));
+    }
+    slice(vr, nvr)
+}
+
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi3GetVersion() -> *const c_char {
     c"3.0".as_ptr()
@@ -240,12 +248,7 @@ pub extern "C" fn fmi3GetFloat64(
     n_values: usize,
 ) -> Status {
     with(instance, |f| {
-        if n_values != nvr {
-            return Err(format!(
-                "fmi3GetFloat64: nValues = {n_values} for nvr = {nvr} (every variable is a scalar)"
-            ));
-        }
-        let refs = slice(vr, nvr)?;
+        let refs = scalars("fmi3GetFloat64", vr, nvr, n_values)?;
         let out = slice_mut(values, n_values)?;
         for (r, o) in refs.iter().zip(out.iter_mut()) {
             *o = f.instance.get(*r)?;
@@ -263,12 +266,7 @@ pub extern "C" fn fmi3SetFloat64(
     n_values: usize,
 ) -> Status {
     with(instance, |f| {
-        if n_values != nvr {
-            return Err(format!(
-                "fmi3SetFloat64: nValues = {n_values} for nvr = {nvr} (every variable is a scalar)"
-            ));
-        }
-        let refs = slice(vr, nvr)?;
+        let refs = scalars("fmi3SetFloat64", vr, nvr, n_values)?;
         let vals = slice(values, n_values)?;
         // All checked first: a refused value leaves every input as it was.
         let before = f.instance.snapshot();
@@ -407,18 +405,23 @@ unsupported! {
     fmi3SetShiftFraction(vr: *const u32, nvr: usize, c: *const u64, r: *const u64) => "no clocks";
 }
 
+/// A call on variables of a type the FMU has none of: fine for no variables.
+fn none_of(function: &str, nvr: usize) -> Result<(), String> {
+    if nvr == 0 { Ok(()) } else { Err(format!("{function}: the FMU has Float64 variables only")) }
+}
+
 /// Getters and setters of the variable types the FMU has none of: fine for no variables.
 macro_rules! no_variables {
     ($($get:ident, $set:ident : $ty:ty;)+) => {$(
         #[unsafe(no_mangle)]
         pub extern "C" fn $get(instance: *mut c_void, vr: *const u32, nvr: usize, values: *mut $ty, n: usize) -> Status {
             let _ = (vr, values, n);
-            with(instance, |_| if nvr == 0 { Ok(()) } else { Err(format!("{}: the FMU has Float64 variables only", stringify!($get))) })
+            with(instance, |_| none_of(stringify!($get), nvr))
         }
         #[unsafe(no_mangle)]
         pub extern "C" fn $set(instance: *mut c_void, vr: *const u32, nvr: usize, values: *const $ty, n: usize) -> Status {
             let _ = (vr, values, n);
-            with(instance, |_| if nvr == 0 { Ok(()) } else { Err(format!("{}: the FMU has Float64 variables only", stringify!($set))) })
+            with(instance, |_| none_of(stringify!($set), nvr))
         }
     )+};
 }
@@ -447,9 +450,7 @@ pub extern "C" fn fmi3GetBinary(
     n: usize,
 ) -> Status {
     let _ = (vr, sizes, values, n);
-    with(instance, |_| {
-        if nvr == 0 { Ok(()) } else { Err("fmi3GetBinary: the FMU has Float64 variables only".to_owned()) }
-    })
+    with(instance, |_| none_of("fmi3GetBinary", nvr))
 }
 
 #[unsafe(no_mangle)]
@@ -462,7 +463,5 @@ pub extern "C" fn fmi3SetBinary(
     n: usize,
 ) -> Status {
     let _ = (vr, sizes, values, n);
-    with(instance, |_| {
-        if nvr == 0 { Ok(()) } else { Err("fmi3SetBinary: the FMU has Float64 variables only".to_owned()) }
-    })
+    with(instance, |_| none_of("fmi3SetBinary", nvr))
 }
