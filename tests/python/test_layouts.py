@@ -57,7 +57,13 @@ def test_a_sweep_over_one_thruster_changes_that_thruster_only() -> None:
 
 @pytest.mark.parametrize(
     ("name", "thrusters"),
-    [("one_thruster", 1), ("two_thruster_yaw_couple", 2), ("six_thrusters", 6), ("eight_thrusters_dispersion_fault", 8)],
+    [
+        ("one_thruster", 1),
+        ("two_thruster_yaw_couple", 2),
+        ("six_thrusters", 6),
+        ("eight_thrusters_dispersion_fault", 8),
+        ("sixteen_thrusters", 16),
+    ],
 )
 def test_shipped_layouts_run_from_python_with_a_signal_set_per_thruster(name: str, thrusters: int) -> None:
     sc = vlm.Scenario.from_file(ROOT / "scenarios" / f"{name}.json").with_overrides({"duration_s": 2.0})

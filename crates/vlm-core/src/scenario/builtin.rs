@@ -22,6 +22,7 @@ pub const BUILT_IN: &[(&str, &str)] = shipped![
     "paper_if97",
     "single_thruster_step",
     "six_thrusters",
+    "sixteen_thrusters",
     "three_axis_slew",
     "two_thruster_yaw_couple",
 ];
