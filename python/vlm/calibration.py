@@ -346,6 +346,8 @@ class _Problem:
             self.trace_runs.append({"duration_s": end, "commands": commands})
         self.cache: dict[tuple[float, ...], tuple[Array, Array | None]] = {}
         self.history: list[float] = []
+        #: The residuals by data set of each point evaluated (its `z` as bytes).
+        self.sets: dict[bytes, dict[str, Array]] = {}
         self.runs = 0
 
     def to_x(self, z: Array) -> list[float]:
@@ -367,7 +369,9 @@ class _Problem:
             zi = z.copy()
             zi[i] += h[i]
             points.append(zi)
-        rows = [self.residual_vector(m) for m in self.model(points)]
+        sets = [self.residual_sets(m) for m in self.model(points)]
+        self.sets[z.tobytes()] = sets[0]
+        rows = [np.concatenate(list(d.values())) for d in sets]
         r = rows[0]
         self.history.append(0.5 * float(r @ r))
         jac = np.zeros((len(r), len(z)))
@@ -416,10 +420,6 @@ class _Problem:
         for k, r in enumerate(m.get("points", [])):
             sets["operating points" if len(self.points) == 1 else f"operating points {k}"] = r
         return sets
-
-    def residual_vector(self, m: dict[str, Any]) -> Array:
-        """Every residual of one model evaluation, in a fixed order."""
-        return np.concatenate(list(self.residual_sets(m).values()))
 
 
 def calibrate(
@@ -524,14 +524,13 @@ def calibrate(
             stacklevel=2,
         )
     values = dict(zip(paths, x))
-    final = problem.model([z])[0]
     return Calibration(
         paths=paths,
         values=values,
         standard_errors=se,
         correlation=corr,
         not_determined=not_determined,
-        residuals=problem.residual_sets(final),
+        residuals=problem.sets[z.tobytes()],
         cost=0.5 * float(r @ r),
         cost_history=problem.history,
         scenario=scenario.with_overrides(values),

@@ -159,6 +159,12 @@ pub extern "C" fn fmi3InstantiateCoSimulation(
     }
 }
 
+/// The instantiation of an interface type the FMU does not provide: null, with a message.
+fn co_simulation_only(name: *const c_char, environment: *mut c_void, log: LogMessage) -> *mut c_void {
+    log_to(log, environment, &cstr(name).unwrap_or_default(), ERROR, "vlm's FMU is a co-simulation FMU only");
+    std::ptr::null_mut()
+}
+
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi3InstantiateModelExchange(
     name: *const c_char,
@@ -169,8 +175,7 @@ pub extern "C" fn fmi3InstantiateModelExchange(
     environment: *mut c_void,
     log: LogMessage,
 ) -> *mut c_void {
-    log_to(log, environment, &cstr(name).unwrap_or_default(), ERROR, "vlm's FMU is a co-simulation FMU only");
-    std::ptr::null_mut()
+    co_simulation_only(name, environment, log)
 }
 
 #[unsafe(no_mangle)]
@@ -187,8 +192,7 @@ pub extern "C" fn fmi3InstantiateScheduledExecution(
     _lock: *const c_void,
     _unlock: *const c_void,
 ) -> *mut c_void {
-    log_to(log, environment, &cstr(name).unwrap_or_default(), ERROR, "vlm's FMU is a co-simulation FMU only");
-    std::ptr::null_mut()
+    co_simulation_only(name, environment, log)
 }
 
 #[unsafe(no_mangle)]

@@ -138,6 +138,11 @@ impl Instance {
         };
     }
 
+    /// The position of parameter `vr` among the parameters (their values' index).
+    fn parameter_index(&self, vr: u32) -> usize {
+        self.variables[..vr as usize].iter().filter(|w| matches!(w.role, Role::Parameter(_))).count()
+    }
+
     /// The variables.
     pub fn variables(&self) -> &[Variable] {
         &self.variables
@@ -251,10 +256,7 @@ impl Instance {
                 if !value.is_finite() {
                     return Err(format!("{} = {value}: must be finite", v.name));
                 }
-                let k = self.variables[..vr as usize]
-                    .iter()
-                    .filter(|w| matches!(w.role, Role::Parameter(_)))
-                    .count();
+                let k = self.parameter_index(vr);
                 self.now.parameters[k] = value;
                 Ok(())
             }
@@ -278,10 +280,7 @@ impl Instance {
             Role::Command(c) => n.inputs[*c],
             Role::HeaterPower(c) => n.heater_w[*c],
             Role::Parameter(_) => {
-                let k = self.variables[..vr as usize]
-                    .iter()
-                    .filter(|w| matches!(w.role, Role::Parameter(_)))
-                    .count();
+                let k = self.parameter_index(vr);
                 n.parameters[k]
             }
             Role::Sample(i) => n.numbers.get(*i).copied().unwrap_or(f64::NAN),
