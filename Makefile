@@ -21,7 +21,7 @@ PYTHON ?= python3
 VENV ?= .venv
 # Loose pins; mirror pyproject.toml ([build-system] and the `test` extra).
 VENV_REQUIREMENTS ?= "maturin>=1.9.4,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.11" "mcap>=1.2" "zstandard>=0.22" "scipy>=1.10" "SALib>=1.4" "pandas>=2" "hypothesis>=6" "matplotlib>=3.7" \
-	"dask>=2024.8" "distributed>=2024.8" "pyarrow>=14" "tqdm>=4.66" "control>=0.10.1" "bsk>=2.12.1,<3" "fmpy>=0.3.20"
+	"dask>=2024.8" "distributed>=2024.8" "pyarrow>=14" "tqdm>=4.66" "control>=0.10.1" "bsk>=2.12.1,<3" "fmpy>=0.3.20" "mcap-protobuf-support>=0.5"
 
 VENV_PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.stamp
@@ -127,6 +127,8 @@ run:
 
 bench: build-python-release
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches
+	$(CARGO) build --release $(CARGO_LOCKED) -p vlm-cli -p vlm-fmu
+	$(VENV_PY) benches/python/bench_log.py --vlm target/release/vlm
 	$(VENV_PY) benches/python/bench_python.py
 	$(VENV_PY) benches/python/bench_distributed.py
 	$(VENV_PY) benches/python/bench_sensitivity.py
@@ -136,6 +138,7 @@ bench: build-python-release
 bench-smoke: build-python
 	$(call STAGE,"every bench once; not measured")
 	$(CARGO) bench $(CARGO_LOCKED) -p vlm-benches -- --test
+	$(VENV_PY) benches/python/bench_log.py --quick --vlm target/debug/vlm
 	$(VENV_PY) benches/python/bench_python.py --quick
 	$(VENV_PY) benches/python/bench_distributed.py --quick
 	$(VENV_PY) benches/python/bench_sensitivity.py --quick

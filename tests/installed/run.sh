@@ -20,7 +20,7 @@ PYTHON=$1
 DIST=$(cd "$2" && pwd)
 CHECKOUT=$(cd "$3" && pwd)
 DEV_PYTHON=$4
-EXTRAS=plot,control,scipy,pandas,dask,parquet,progress,salib,basilisk,fmu
+EXTRAS=plot,control,scipy,pandas,dask,parquet,progress,salib,basilisk,fmu,log
 
 shopt -s nullglob
 wheels=("$DIST"/vlm_propulsion-*.whl)

@@ -3,8 +3,12 @@ answers to bad input (exit codes, messages naming the file and the field).
 
 The binary is ``$VLM_BIN`` or ``target/debug/vlm`` under the repository root (``make
 build`` / ``cargo build -p vlm-cli`` builds it). Reading zstd chunks needs the ``mcap`` and
-``zstandard`` packages (``make venv`` installs them). A missing binary or package fails
-these tests: nothing here is skipped.
+``zstandard`` packages, protobuf messages ``mcap-protobuf-support`` (``make venv`` installs
+them). A missing binary or package fails these tests: nothing here is skipped.
+
+The closed-loop run whose every message is checked against its schema (``short_run``) and the
+valve detail are logged in JSON (``--log-encoding json``), the other runs in the default
+protobuf; ``test_protobuf_log.py`` checks the protobuf log against the JSON one field by field.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mcap_messages
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -99,7 +104,7 @@ class Log:
     """Everything read back from one MCAP file."""
 
     statistics: Any
-    schemas: dict[str, dict[str, Any]] = field(default_factory=dict)
+    schemas: dict[str, Any] = field(default_factory=dict)
     channels: dict[int, str] = field(default_factory=dict)
     messages: list[Message] = field(default_factory=list)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
@@ -111,18 +116,24 @@ class Log:
 
 
 def read_log(path: Path) -> Log:
+    """Every record of a log, its messages decoded in either encoding (`mcap_messages`): JSON
+    schemas parsed, a protobuf schema kept as its `FileDescriptorSet` bytes."""
     with path.open("rb") as f:
         reader = mcap_reader.make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         assert summary is not None, "no summary section"
         assert summary.statistics is not None, "no statistics"
         log = Log(statistics=summary.statistics)
+        encodings = {channel.message_encoding for channel in summary.channels.values()}
+        assert len(encodings) == 1 and encodings <= {"json", "protobuf"}, encodings
+        (encoding,) = encodings
         for schema in summary.schemas.values():
-            assert schema.encoding == "jsonschema", schema.name
-            log.schemas[schema.name] = json.loads(schema.data)
+            assert schema.encoding == ("jsonschema" if encoding == "json" else "protobuf"), schema.name
+            log.schemas[schema.name] = json.loads(schema.data) if encoding == "json" else bytes(schema.data)
+        decoders = {}
         for cid, channel in summary.channels.items():
-            assert channel.message_encoding == "json", channel.topic
             log.channels[int(cid)] = str(channel.topic)
+            decoders[int(cid)] = mcap_messages.decoder(encoding, summary.schemas[channel.schema_id])
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             log.messages.append(
                 Message(
@@ -131,7 +142,7 @@ def read_log(path: Path) -> Log:
                     sequence=message.sequence,
                     log_time=message.log_time,
                     publish_time=message.publish_time,
-                    data=json.loads(message.data),
+                    data=decoders[channel.id](message.data),
                 )
             )
         for m in reader.iter_metadata():
@@ -194,7 +205,7 @@ class Run:
 def short_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     d = tmp_path_factory.mktemp("short")
     (d / "s.json").write_text(json.dumps(short_scenario(3.0)))
-    p = vlm("run", "s.json", "-o", "log.mcap", "--json", cwd=d)
+    p = vlm("run", "s.json", "-o", "log.mcap", "--json", "--log-encoding", "json", cwd=d)
     assert p.returncode == 0, p.stderr
     assert not list(d.glob(".*.tmp")), "temporary file left behind"
     return Run(log=read_log(d / "log.mcap"), summary=json.loads(p.stdout), duration_s=3.0)
@@ -377,7 +388,7 @@ def test_summary_table_is_aligned_with_units(tmp_path: Path) -> None:
 
 def test_pwm_detail_logs_the_valves_at_every_edge(tmp_path: Path) -> None:
     (tmp_path / "s.json").write_text(json.dumps(short_scenario(0.5)))
-    p = vlm("run", "s.json", "-o", "d.mcap", "--pwm-detail", "--log-rate", "50", "-q", cwd=tmp_path)
+    p = vlm("run", "s.json", "-o", "d.mcap", "--pwm-detail", "--log-rate", "50", "-q", "--log-encoding", "json", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     log = read_log(tmp_path / "d.mcap")
     assert len(log.topic("/tank")) == 26  # 50 Hz over 0.5 s, and the end
@@ -412,7 +423,7 @@ def test_paper_scenario_truncated_reads_back(tmp_path: Path) -> None:
     p = vlm("run", "paper2.json", "-o", "paper.mcap", "-q", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     log = read_log(tmp_path / "paper.mcap")
-    assert len(log.topic("/tank")) == 201
+    assert len(log.topic("/state")) == 201
     # 2 s of the paper log, about 1/300 of the full run's size. Regression limit: measured
     # 111 kB, limit 333 kB (2/300 of 50 MB).
     size = (tmp_path / "paper.mcap").stat().st_size
@@ -550,7 +561,7 @@ def test_sigint_exits_130_and_leaves_a_readable_log(tmp_path: Path) -> None:
     assert not list(tmp_path.glob(".*.tmp"))
     log = read_log(tmp_path / "out.partial.mcap")
     assert log.statistics.message_count == len(log.messages)
-    assert len(log.topic("/tank")) > 10
+    assert len(log.topic("/state")) > 10
     last = log.topic("/log")[-1].data
     assert last["level"] == 3
     assert "interrupted" in last["message"]

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mcap_messages
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -52,7 +53,7 @@ class Recovered:
 
     chunks: int = 0
     topics: dict[int, str] = field(default_factory=dict)
-    # (topic, sequence, log_time, decoded JSON) in file order.
+    # (topic, sequence, log_time, decoded message) in file order.
     messages: list[tuple[str, int, int, dict[str, Any]]] = field(default_factory=list)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     record_types: set[str] = field(default_factory=set)
@@ -70,6 +71,8 @@ def recover(data: bytes) -> Recovered:
     `data` is the file's content read at once: a reader following the file itself while it
     is being written would keep reading what is appended."""
     out = Recovered()
+    schemas: dict[int, Any] = {}
+    decoders: dict[int, Any] = {}
     with io.BytesIO(data) as f:
         try:
             for record in mcap_stream.StreamReader(f, emit_chunks=True).records:
@@ -80,10 +83,13 @@ def recover(data: bytes) -> Recovered:
                     continue
                 inner = mcap_stream.breakup_chunk(record, validate_crc=True)
                 for r in inner:
-                    if isinstance(r, mcap_records.Channel):
+                    if isinstance(r, mcap_records.Schema):
+                        schemas[r.id] = r
+                    elif isinstance(r, mcap_records.Channel):
                         out.topics[r.id] = r.topic
+                        decoders[r.id] = mcap_messages.decoder(r.message_encoding, schemas[r.schema_id])
                     elif isinstance(r, mcap_records.Message):
-                        decoded = json.loads(r.data)
+                        decoded = decoders[r.channel_id](r.data)
                         out.messages.append((out.topics[r.channel_id], r.sequence, r.log_time, decoded))
                 out.chunks += 1
         except (mcap_exceptions.RecordLengthLimitExceeded, mcap_exceptions.EndOfFile, struct.error) as e:
@@ -150,8 +156,8 @@ def test_sigkill_leaves_a_log_readable_to_its_last_complete_chunk(tmp_path: Path
     for topic, msgs in by_topic.items():
         assert [m[0] for m in msgs] == list(range(len(msgs))), topic
     period_ns = round(1e9 / float(log.metadata["vlm.run"]["state_rate_hz"]))
-    tank = by_topic["/tank"]
-    assert len(tank) > 10
-    assert [m[1] for m in tank] == [k * period_ns for k in range(len(tank))]
-    assert tank[0][2]["pressure_pa"] == pytest.approx(5e5)
+    state = by_topic["/state"]  # the default encoding, protobuf
+    assert len(state) > 10
+    assert [m[1] for m in state] == [k * period_ns for k in range(len(state))]
+    assert state[0][2]["tank"]["pressure_pa"] == pytest.approx(5e5)
     assert "scenario 'long' started" in by_topic["/log"][0][2]["message"]

@@ -45,14 +45,16 @@ def core_lengths() -> dict[str, int]:
     return {name: n for fields in _vlm._sample_parts().values() for name, n, _ in fields}
 
 
-def log_schemas(tmp_path: Path, thrusters: int) -> dict[str, dict[str, Any]]:
+def log_schemas(tmp_path: Path, thrusters: int, *encoding: str) -> dict[str, Any]:
+    """The schemas of a short log with `thrusters` thrusters, in the encoding of `vlm run`'s
+    arguments `encoding`: JSON Schemas parsed, protobuf ones as their bytes."""
     sc = vlm.Scenario.paper().with_overrides({"duration_s": 0.05})
     doc = json.loads(sc.to_json())
     doc["thrusters"] = doc["thrusters"][:thrusters]
     doc["commands"] = [{"kind": "duty", "at_s": 0.0, "duty": [0.5] * thrusters}]
     (tmp_path / "s.json").write_text(json.dumps(doc))
     p = subprocess.run(
-        [sys.executable, "-m", "vlm", "run", "s.json", "-o", "log.mcap", "--quiet"],
+        [sys.executable, "-m", "vlm", "run", "s.json", "-o", "log.mcap", "--quiet", *encoding],
         cwd=tmp_path,
         capture_output=True,
         text=True,
@@ -62,11 +64,11 @@ def log_schemas(tmp_path: Path, thrusters: int) -> dict[str, dict[str, Any]]:
     with (tmp_path / "log.mcap").open("rb") as f:
         summary = mcap_reader.make_reader(f).get_summary()
         assert summary is not None
-        return {s.name: json.loads(s.data) for s in summary.schemas.values()}
+        return {s.name: json.loads(s.data) if s.encoding == "jsonschema" else bytes(s.data) for s in summary.schemas.values()}
 
 
 def test_every_core_field_is_in_its_log_message_with_the_core_description(tmp_path: Path) -> None:
-    schemas = log_schemas(tmp_path, thrusters=2)
+    schemas = log_schemas(tmp_path, 2, "--log-encoding", "json")
     for part, fields in core_parts().items():
         props = schemas[SCHEMA_OF_PART[part]]["properties"]
         # (The schema's properties are in key order; the messages are in the core's.)
@@ -79,6 +81,20 @@ def test_every_core_field_is_in_its_log_message_with_the_core_description(tmp_pa
     for name, prop in schemas["vlm.Control"]["properties"].items():
         if name != "time_s":
             assert prop["description"] == core[name], name
+
+
+def test_every_core_field_is_in_its_protobuf_message_in_order_with_the_core_description(tmp_path: Path) -> None:
+    descriptor_pb2: Any = importlib.import_module("google.protobuf.descriptor_pb2")
+    (file,) = descriptor_pb2.FileDescriptorSet.FromString(log_schemas(tmp_path, 2)["vlm.State"]).file
+    comments = {tuple(loc.path): loc.leading_comments.strip() for loc in file.source_code_info.location}
+    index = {m.name: i for i, m in enumerate(file.message_type)}
+    for part, fields in core_parts().items():
+        name = SCHEMA_OF_PART[part].removeprefix("vlm.")
+        message = file.message_type[index[name]]
+        # Field k of the core's table is protobuf field k + 1: the core's order is the wire's.
+        assert [(f.name, f.number) for f in message.field] == [(n, k + 1) for k, (n, _) in enumerate(fields)], part
+        for k, (n, doc) in enumerate(fields):
+            assert comments[(4, index[name], 2, k)] == doc, f"{part}.{n}"
 
 
 def expected_signals(parts: dict[str, list[tuple[str, str]]], thrusters: int) -> list[str]:

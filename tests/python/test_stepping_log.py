@@ -94,7 +94,7 @@ def test_a_run_closed_before_its_end_keeps_a_partial_log(tmp_path: Path) -> None
     assert log.metadata["vlm.summary"]["status"] == "stopped"
     # The samples up to the last one taken: at 100 Hz, 0.49 s (the one at 0.5 s is taken when
     # the period from 0.5 s starts, as in a run interrupted there).
-    assert log.topic("/tank")[-1].log_time == 490_000_000
+    assert log.topic("/state")[-1].log_time == 490_000_000
     assert sim.log_note is not None and "run.partial.mcap" in sim.log_note
     assert sim.summary()["simulated_time_s"] == 0.5  # the run can still be read
     sim.close()  # a second close does nothing

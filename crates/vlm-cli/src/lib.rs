@@ -40,16 +40,18 @@ Scenario files are JSON; every field has the paper's value as its default, so a 
 only what differs (`vlm scenario paper` prints every field). Unknown fields are errors.";
 
 const RUN_AFTER_HELP: &str = "\
-The log (MCAP, zstd chunks, JSON messages with JSON Schemas) is written to a temporary file
-beside OUT and renamed to OUT only when the run completes; an existing OUT is replaced then.
-After a numerical failure or Ctrl-C the finished log of what was simulated is kept as
-<OUT stem>.partial.mcap (ending with an error or warning on /log) and OUT is left as it was.
-Without -o the log goes to out/<scenario name>.mcap (out/ is created).
+The log (MCAP, zstd chunks, protobuf messages with their FileDescriptorSets, or JSON with
+--log-encoding json) is written to a temporary file beside OUT and renamed to OUT only when
+the run completes; an existing OUT is replaced then. After a numerical failure or Ctrl-C the
+finished log of what was simulated is kept as <OUT stem>.partial.mcap (ending with an error
+or warning on /log) and OUT is left as it was. Without -o the log goes to
+out/<scenario name>.mcap (out/ is created).
 
-Topics: /tank, /thruster/<c> and /valve/<c> for each thruster c, /attitude, /control, /totals, /tf
-(foxglove.FrameTransform: inertial -> body, and body -> thruster_<c> once at t = 0), /log
-(foxglove.Log). Log time is simulated
-time in ns from 0.
+Topics (protobuf): /state (vlm.State: tank, thrusters[c], attitude, totals), /valves
+(vlm.Valves: valves[c]). Topics (JSON): /tank, /thruster/<c> and /valve/<c> for each
+thruster c, /attitude, /control, /totals. Both: /tf (foxglove.FrameTransform: inertial ->
+body, and body -> thruster_<c> once at t = 0), /log (foxglove.Log). Log time is simulated
+time in ns from 0. `vlm layout` prints a Foxglove layout for the log.
 
 Exit codes: 0 success, 1 simulation failed, 2 bad input or usage, 130 Ctrl-C.";
 
@@ -95,6 +97,9 @@ enum Command {
         /// Write the layout to this file instead of stdout.
         #[arg(short, long, value_name = "LAYOUT.json")]
         output: Option<PathBuf>,
+        /// The encoding of the logs the layout is for (`vlm run --log-encoding`).
+        #[arg(long, value_enum, default_value = "protobuf", value_name = "ENCODING")]
+        log_encoding: LogEncodingArg,
     },
     /// Build an FMI 3.0 co-simulation FMU of a scenario's thruster system (for Simulink,
     /// OpenModelica, FMPy, ...): its valves, chambers, chips and tank (and vlm's body when the
@@ -131,6 +136,31 @@ The FMU's valves are its inputs' from t = 0: the scenario's commands that drive 
 communication step must be a whole number of PWM periods (valve.pwm_frequency_hz); another
 is refused with an error status and a message. Variables, units and the rest: docs/model.md
 section 16. The binary is the vlm-fmu library beside this program, or VLM_FMU_BINARY.";
+
+/// `vlm run --log-encoding`, `vlm layout --log-encoding`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogEncodingArg {
+    Protobuf,
+    Json,
+}
+
+/// `vlm run --log-precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogPrecisionArg {
+    Auto,
+    Single,
+    Double,
+}
+
+impl LogPrecisionArg {
+    fn choice(self) -> run_log::PrecisionChoice {
+        match self {
+            Self::Auto => run_log::PrecisionChoice::Auto,
+            Self::Single => run_log::PrecisionChoice::Single,
+            Self::Double => run_log::PrecisionChoice::Double,
+        }
+    }
+}
 
 /// `vlm fmu --input`.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -201,6 +231,15 @@ struct RunArgs {
     /// topics stay at --log-rate).
     #[arg(long)]
     pwm_detail: bool,
+    /// The log's message encoding: protobuf (one /state and one /valves message a sample,
+    /// Foxglove's own schemas for /tf and /log) or JSON (a topic per part and thruster, with
+    /// JSON Schemas, as vlm wrote before protobuf became the default).
+    #[arg(long, value_enum, default_value = "protobuf", value_name = "ENCODING")]
+    log_encoding: LogEncodingArg,
+    /// The protobuf log's numbers: float or double; auto: float when the integrator is
+    /// adaptive with rtol >= 16 * 2^-24 = 9.5e-7 (the paper's 1e-6), double otherwise.
+    #[arg(long, value_enum, default_value = "auto", value_name = "PRECISION")]
+    log_precision: LogPrecisionArg,
     /// Fast stepping: sets the scenario's integrator.stepping to "fast" (periods taken from
     /// a fitted model of each channel's PWM period map where it holds, docs/model.md §10c;
     /// several times faster, within 1e-4 of the total impulse of exact stepping).
@@ -245,9 +284,13 @@ fn check(files: &[PathBuf]) -> Result<(), CliError> {
 }
 
 /// `vlm layout`: the Foxglove layout of the scenario's log, to stdout or `output`.
-fn layout(file: Option<&std::path::Path>, output: Option<&std::path::Path>) -> Result<(), CliError> {
+fn layout(
+    file: Option<&std::path::Path>,
+    output: Option<&std::path::Path>,
+    encoding: LogEncodingArg,
+) -> Result<(), CliError> {
     let loaded = input::load(file)?;
-    let value = messages::layout::layout(loaded.scenario.thrusters.len());
+    let value = messages::layout::layout(loaded.scenario.thrusters.len(), encoding == LogEncodingArg::Json);
     let text = format!("{}\n", serde_json::to_string_pretty(&value).unwrap_or_default());
     match output {
         None => {
@@ -266,12 +309,24 @@ fn layout(file: Option<&std::path::Path>, output: Option<&std::path::Path>) -> R
 /// Runs the command; `Err` carries the exit code, its message already printed.
 fn dispatch(cli: Cli) -> u8 {
     let result = match cli.command {
+        Command::Run(a)
+            if a.log_encoding == LogEncodingArg::Json && a.log_precision != LogPrecisionArg::Auto =>
+        {
+            Err(CliError::from(InputError::Flag {
+                flag: "--log-precision",
+                value: format!("{:?}", a.log_precision).to_lowercase(),
+                allowed: "auto with --log-encoding json (the JSON log keeps 12 significant digits)"
+                    .to_owned(),
+            }))
+        }
         Command::Run(a) => run::run(&RunOptions {
             file: a.file,
             output: a.output,
             no_log: a.no_log,
             log_rate_hz: a.log_rate,
             pwm_detail: a.pwm_detail,
+            log_json: a.log_encoding == LogEncodingArg::Json,
+            log_precision: a.log_precision.choice(),
             fast: a.fast,
             json: a.json,
             quiet: a.quiet,
@@ -306,7 +361,9 @@ fn dispatch(cli: Cli) -> u8 {
             },
             heater_input,
         }),
-        Command::Layout { file, output } => layout(file.as_deref(), output.as_deref()),
+        Command::Layout { file, output, log_encoding } => {
+            layout(file.as_deref(), output.as_deref(), log_encoding)
+        }
         Command::Scenario { name } => {
             // clap admits only the built-in names; each parses (vlm-core's tests).
             let text = builtin::text(&name).unwrap_or_default();

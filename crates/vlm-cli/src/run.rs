@@ -18,7 +18,7 @@ use crate::mcap_log::{self, McapLog};
 use crate::messages::Level;
 use crate::progress::Progress;
 use crate::report;
-use crate::run_log::{LogSettings, Outcome, RunLog, ns};
+use crate::run_log::{self, LogSettings, Outcome, RunLog, ns};
 
 /// Options of `vlm run`.
 #[derive(Debug, Clone, Default)]
@@ -34,6 +34,10 @@ pub struct RunOptions {
     pub log_rate_hz: Option<f64>,
     /// Log the valves at every PWM period and edge.
     pub pwm_detail: bool,
+    /// The JSON encoding instead of protobuf.
+    pub log_json: bool,
+    /// The protobuf log's precision.
+    pub log_precision: crate::run_log::PrecisionChoice,
     /// Fast stepping (`integrator.stepping = "fast"`).
     pub fast: bool,
     /// Print the summary as one JSON object.
@@ -54,38 +58,96 @@ enum LogItem {
     Event { time_ns: u64, message: String },
 }
 
-/// Capacity of the queue between the simulation and the log writer, in items: a few
-/// hundred kilobytes, so that memory stays fixed (a simulation faster than the writer
-/// waits for it) while the writer's bursts (zstd chunks) do not stall the simulation.
-const LOG_QUEUE: usize = 256;
+/// Items in one batch handed to the log writer: the writer thread is woken once a batch, not
+/// once a sample (a wake-up costs the simulation's thread a system call, about as much as
+/// the writing of the sample costs the writer).
+const LOG_BATCH: usize = 32;
+
+/// Batches in the queue between the simulation and the log writer: with [`LOG_BATCH`], 256
+/// samples (about 1.3 MB), so that memory stays fixed (a simulation faster than the writer
+/// waits for it) while the writer's bursts (zstd chunks) do not stall the simulation. The
+/// writer hands each emptied batch back for reuse, so that after the first few no batch is
+/// allocated.
+const LOG_QUEUE: usize = 8;
+
+/// A batch of items, in the order the simulation produced them.
+type Batch = Vec<LogItem>;
 
 /// The log writer thread: encodes, compresses and writes what the simulation sends, so that
-/// with a second core the log costs the simulation next to nothing. Returns the first write
-/// error, after which it stops reading (the simulation sees `failed` and stops).
+/// with a second core the log costs the simulation next to nothing, and hands each batch
+/// back emptied. Returns the first write error, after which it stops reading (the
+/// simulation sees `failed` and stops).
 fn write_log_items<W: Write + io::Seek>(
     log: &mut McapLog<W>,
-    items: &Receiver<LogItem>,
+    batches: &Receiver<Batch>,
+    emptied: &SyncSender<Batch>,
     failed: &AtomicBool,
 ) -> Option<McapError> {
-    for item in items {
-        let r = match &item {
-            LogItem::Sample { sample, state } => {
-                if *state { log.write_state(sample) } else { Ok(()) }.and_then(|()| log.write_valves(sample))
+    for mut batch in batches {
+        for item in &batch {
+            let r = match item {
+                LogItem::Sample { sample, state } => log.write_sample(sample, *state),
+                LogItem::Event { time_ns, message } => log.log(*time_ns, Level::Info, "scenario", message),
+            };
+            if let Err(e) = r {
+                failed.store(true, Ordering::SeqCst);
+                return Some(e);
             }
-            LogItem::Event { time_ns, message } => log.log(*time_ns, Level::Info, "scenario", message),
-        };
-        if let Err(e) = r {
-            failed.store(true, Ordering::SeqCst);
-            return Some(e);
         }
+        batch.clear();
+        // The simulation may have ended (its receiver gone) or hold enough batches.
+        let _ = emptied.try_send(batch);
     }
     None
+}
+
+/// The simulation's end of the queue to the log writer: the batch being filled and the
+/// emptied ones coming back.
+struct LogQueue {
+    batches: SyncSender<Batch>,
+    emptied: Receiver<Batch>,
+    filling: Batch,
+}
+
+impl LogQueue {
+    /// Adds an item; hands the batch to the writer once it is full. False once the writer
+    /// has stopped (on an error, which it has said through `log_failed`; the run stops at
+    /// the next period).
+    fn push(&mut self, item: LogItem) -> bool {
+        self.filling.push(item);
+        self.filling.len() < LOG_BATCH || self.flush()
+    }
+
+    /// Hands the batch being filled to the writer; false once the writer has stopped.
+    fn flush(&mut self) -> bool {
+        if self.filling.is_empty() {
+            return true;
+        }
+        let next = self.emptied.try_recv().unwrap_or_else(|_| Vec::with_capacity(LOG_BATCH));
+        self.batches.send(std::mem::replace(&mut self.filling, next)).is_ok()
+    }
+}
+
+impl Drop for LogQueue {
+    /// Sends what is left; dropping the sender then closes the queue, and the writer drains
+    /// it and ends.
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
+}
+
+/// The two ends of a new queue: the simulation's, and the writer's (batches in, emptied
+/// batches back).
+fn log_queue() -> (LogQueue, Receiver<Batch>, SyncSender<Batch>) {
+    let (batches, rx) = sync_channel(LOG_QUEUE);
+    let (back, emptied) = sync_channel(LOG_QUEUE + 2);
+    (LogQueue { batches, emptied, filling: Vec::with_capacity(LOG_BATCH) }, rx, back)
 }
 
 /// The observer of a run: hands samples and events to the log writer, draws the progress
 /// bar, stops on SIGINT or a write error.
 struct RunObserver<'a> {
-    log: Option<SyncSender<LogItem>>,
+    log: Option<LogQueue>,
     log_failed: &'a AtomicBool,
     progress: Option<Progress>,
     interrupt: &'a AtomicBool,
@@ -100,11 +162,10 @@ struct RunObserver<'a> {
 }
 
 impl RunObserver<'_> {
-    /// Queues an item for the writer (a writer that stopped on an error has said so through
-    /// `log_failed`; the run stops at the next period).
-    fn send(&self, item: LogItem) {
-        if let Some(tx) = &self.log {
-            let _ = tx.send(item);
+    /// Queues an item for the writer.
+    fn send(&mut self, item: LogItem) {
+        if let Some(q) = &mut self.log {
+            let _ = q.push(item);
         }
     }
 }
@@ -267,8 +328,9 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
         let settings = LogSettings {
             source: &p.source,
             state_rate_hz: p.state_rate_hz,
-            valve_rate: if opts.pwm_detail { "every PWM period and edge" } else { "the state rate" },
+            valve_detail: opts.pwm_detail,
             warnings: &p.warnings,
+            encoding: run_log::encoding(opts.log_json, opts.log_precision, &p.scenario),
         };
         Some(RunLog::start(&path, create_parent, &p.scenario, &settings)?)
     };
@@ -282,10 +344,10 @@ pub fn run(opts: &RunOptions) -> Result<(), CliError> {
     let (result, log_error) = std::thread::scope(|scope| {
         let (tx, writer) = match log.as_mut() {
             Some(l) => {
-                let (tx, rx) = sync_channel(LOG_QUEUE);
+                let (queue, rx, back) = log_queue();
                 let failed = &log_failed;
                 let mcap = l.mcap();
-                (Some(tx), Some(scope.spawn(move || write_log_items(mcap, &rx, failed))))
+                (Some(queue), Some(scope.spawn(move || write_log_items(mcap, &rx, &back, failed))))
             }
             None => (None, None),
         };
@@ -382,26 +444,28 @@ mod tests {
             start_unix_ns: 0,
             source: "test",
             thrusters: vec![([0.0; 3], [1.0, 0.0, 0.0]); 4],
+            encoding: mcap_log::Encoding::Protobuf(crate::messages::protobuf::Precision::Single),
+            valve_detail: false,
         };
         let out = FillsUp { inner: io::Cursor::new(Vec::new()), room: 200_000 };
         let mut log = McapLog::with_writer(out, &start).expect("the header fits");
         let failed = AtomicBool::new(false);
-        let (tx, rx) = sync_channel(LOG_QUEUE);
+        let (mut queue, rx, back) = log_queue();
         let (error, sent) = std::thread::scope(|scope| {
             let (l, f) = (&mut log, &failed);
-            let writer = scope.spawn(move || write_log_items(l, &rx, f));
+            let writer = scope.spawn(move || write_log_items(l, &rx, &back, f));
             let mut sent = 0_u64;
             while sent < 2_000_000 {
                 let mut sample = Sample::default();
                 sample.time_ns = sent * 5_000_000;
                 sample.time_s = sample.time_ns as f64 * 1e-9;
                 sample.tank.pressure_pa = 5e5 - sent as f64;
-                if tx.send(LogItem::Sample { sample, state: true }).is_err() {
+                if !queue.push(LogItem::Sample { sample, state: true }) {
                     break;
                 }
                 sent += 1;
             }
-            drop(tx);
+            drop(queue);
             (writer.join().expect("writer"), sent)
         });
         let error = error.expect("a write error");

@@ -18,13 +18,15 @@ use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use mcap::McapError;
-use vlm_core::scenario::Scenario;
+use vlm_core::scenario::{IntegratorParams, Method, Scenario};
 use vlm_core::system::{RunSummary, Sample};
 
 use crate::error::CliError;
 use crate::input::{self, OutputPlan};
+pub use crate::mcap_log::Encoding;
 use crate::mcap_log::{self, LogStart, McapLog};
 use crate::messages::Level;
+pub use crate::messages::protobuf::Precision;
 
 /// Relative mass-balance error above which the end of the log carries a warning.
 const MASS_BALANCE_WARNING: f64 = 1e-6;
@@ -94,10 +96,54 @@ pub struct LogSettings<'a> {
     pub source: &'a str,
     /// The rate of the state topics, Hz.
     pub state_rate_hz: f64,
-    /// The rate of the valve topics, in words (`"the state rate"`).
-    pub valve_rate: &'a str,
+    /// The valves are logged at every PWM period start and edge too (`--pwm-detail`),
+    /// else at the state rate.
+    pub valve_detail: bool,
     /// Notes shown before the run, logged as warnings at t = 0.
     pub warnings: &'a [String],
+    /// The message encoding ([`encoding`] resolves the user's choice).
+    pub encoding: Encoding,
+}
+
+/// The user's choice of the log's number precision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PrecisionChoice {
+    /// [`auto_precision`] of the scenario's integrator.
+    #[default]
+    Auto,
+    /// `float`.
+    Single,
+    /// `double`.
+    Double,
+}
+
+/// The smallest relative tolerance of an adaptive integrator whose results the log keeps
+/// as `float`: 16 unit roundoffs of IEEE single (16 * 2^-24 = 9.5e-7), so that rounding to
+/// `float` moves a value by at most 1/16 of the error the integrator admits per step. The
+/// paper's `rtol` = 1e-6 is just above it.
+pub const SINGLE_PRECISION_MIN_RTOL: f64 = 16.0 / (1u32 << 24) as f64;
+
+/// The precision a log of `integrator`'s results needs: `float` for an adaptive method at
+/// `rtol` >= [`SINGLE_PRECISION_MIN_RTOL`] (its results carry no more digits than a float
+/// holds), `double` for a tighter tolerance or the fixed-step method (which states no
+/// tolerance).
+pub fn auto_precision(integrator: &IntegratorParams) -> Precision {
+    let adaptive = integrator.method != Method::Rk4;
+    if adaptive && integrator.rtol >= SINGLE_PRECISION_MIN_RTOL {
+        Precision::Single
+    } else {
+        Precision::Double
+    }
+}
+
+/// The encoding of a log of `scenario`: JSON (`json`) or protobuf in the chosen precision.
+pub fn encoding(json: bool, precision: PrecisionChoice, scenario: &Scenario) -> Encoding {
+    match (json, precision) {
+        (true, _) => Encoding::Json,
+        (false, PrecisionChoice::Auto) => Encoding::Protobuf(auto_precision(&scenario.integrator)),
+        (false, PrecisionChoice::Single) => Encoding::Protobuf(Precision::Single),
+        (false, PrecisionChoice::Double) => Encoding::Protobuf(Precision::Double),
+    }
 }
 
 /// A log being written (module docs).
@@ -144,8 +190,7 @@ impl RunLog {
     ///
     /// [`CliError::Log`] for an I/O error.
     pub fn sample(&mut self, s: &Sample) -> Result<(), CliError> {
-        let r = self.log.write_state(s).and_then(|()| self.log.write_valves(s));
-        r.map_err(|e| self.error(&e))
+        self.log.write_sample(s, true).map_err(|e| self.error(&e))
     }
 
     /// Writes a scenario event (a command taking effect) on `/log`.
@@ -258,8 +303,12 @@ fn open_log(
         ("scenario_source", settings.source.to_owned()),
         ("command_line", std::env::args().collect::<Vec<_>>().join(" ")),
         ("state_rate_hz", settings.state_rate_hz.to_string()),
-        ("valve_rate", settings.valve_rate.to_owned()),
+        (
+            "valve_rate",
+            if settings.valve_detail { "every PWM period and edge" } else { "the state rate" }.to_owned(),
+        ),
         ("time_base", "log_time = publish_time = simulated time in ns from 0".to_owned()),
+        ("message_encoding", settings.encoding.describe().to_owned()),
     ] {
         metadata.insert(k.to_owned(), v);
     }
@@ -277,6 +326,8 @@ fn open_log(
                 (t.position_m, [e[0], e[1], e[2]])
             })
             .collect(),
+        encoding: settings.encoding,
+        valve_detail: settings.valve_detail,
     };
     let mut log = McapLog::create(file, &start).map_err(|e| log_err(&e))?;
     let started = format!(
@@ -374,6 +425,16 @@ mod tests {
         // 2024-02-29T12:34:56.789Z (a leap day).
         let t = UNIX_EPOCH + Duration::from_millis(1_709_210_096_789);
         assert_eq!(utc(t), "2024-02-29T12:34:56.789Z");
+    }
+
+    #[test]
+    fn the_paper_integrator_logs_floats_and_a_tighter_one_doubles() {
+        let paper = IntegratorParams::default();
+        assert_eq!(auto_precision(&paper), Precision::Single);
+        assert_eq!(auto_precision(&IntegratorParams { rtol: 1e-8, ..paper }), Precision::Double);
+        assert_eq!(auto_precision(&IntegratorParams { method: Method::Rk4, ..paper }), Precision::Double);
+        // The threshold: 16 unit roundoffs of a float.
+        assert_eq!(SINGLE_PRECISION_MIN_RTOL, 16.0 * f64::from(f32::EPSILON) / 2.0);
     }
 
     #[test]

@@ -378,7 +378,7 @@ fn shipped_layouts_run_with_a_topic_pair_per_thruster() {
         let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
         v["duration_s"] = 0.5.into();
         fs::write(dir.join("s.json"), v.to_string()).unwrap();
-        let o = vlm(&["run", "s.json", "-o", "s.mcap", "--quiet"], &dir);
+        let o = vlm(&["run", "--log-encoding", "json", "s.json", "-o", "s.mcap", "--quiet"], &dir);
         assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
         let (_, messages, _) = read_log(&dir.join("s.mcap"));
         let topics: std::collections::BTreeSet<&str> = messages.iter().map(|m| m.0.as_str()).collect();
@@ -419,7 +419,7 @@ fn metadata(bytes: &[u8], summary: &mcap::Summary, name: &str) -> BTreeMap<Strin
 fn run_writes_a_complete_log() {
     let dir = temp_dir("run");
     fs::write(dir.join("s.json"), short_scenario(1.0, "")).unwrap();
-    let o = vlm(&["run", "s.json", "-o", "log.mcap", "--json", "--quiet"], &dir);
+    let o = vlm(&["run", "--log-encoding", "json", "s.json", "-o", "log.mcap", "--json", "--quiet"], &dir);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let summary: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
     assert_eq!(summary["simulated_time_s"], 1.0);
@@ -500,7 +500,21 @@ fn run_writes_a_complete_log() {
 fn log_rate_and_pwm_detail() {
     let dir = temp_dir("rate");
     fs::write(dir.join("s.json"), short_scenario(0.5, "")).unwrap();
-    let o = vlm(&["run", "s.json", "-o", "r.mcap", "--log-rate", "20", "--pwm-detail", "--quiet"], &dir);
+    let o = vlm(
+        &[
+            "run",
+            "--log-encoding",
+            "json",
+            "s.json",
+            "-o",
+            "r.mcap",
+            "--log-rate",
+            "20",
+            "--pwm-detail",
+            "--quiet",
+        ],
+        &dir,
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (_, messages, _) = read_log(&dir.join("r.mcap"));
     let count = |t: &str| messages.iter().filter(|m| m.0 == t).count();
@@ -543,7 +557,7 @@ fn numerical_failure_exits_1_and_keeps_a_finished_log() {
     let extra = r#", "integrator": {"max_step_s": 1e-15}"#;
     fs::write(dir.join("s.json"), short_scenario(1.0, extra)).unwrap();
     fs::write(dir.join("out.mcap"), "old").unwrap();
-    let o = vlm(&["run", "s.json", "-o", "out.mcap"], &dir);
+    let o = vlm(&["run", "--log-encoding", "json", "s.json", "-o", "out.mcap"], &dir);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("numerical failure at t = "), "{err}");
@@ -563,7 +577,7 @@ fn sigint_exits_130_and_keeps_a_finished_log() {
     let dir = temp_dir("sigint");
     fs::write(dir.join("s.json"), short_scenario(ENDLESS_S, "")).unwrap();
     let child = Command::new(VLM)
-        .args(["run", "s.json", "-o", "out.mcap"])
+        .args(["run", "--log-encoding", "json", "s.json", "-o", "out.mcap"])
         .current_dir(&dir)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -603,7 +617,7 @@ fn sigint_exits_130_and_keeps_a_finished_log() {
 fn a_log_rate_between_periods_is_rounded_with_a_warning() {
     let dir = temp_dir("round");
     fs::write(dir.join("s.json"), short_scenario(0.5, "")).unwrap();
-    let o = vlm(&["run", "s.json", "-o", "r.mcap", "--log-rate", "30"], &dir);
+    let o = vlm(&["run", "--log-encoding", "json", "s.json", "-o", "r.mcap", "--log-rate", "30"], &dir);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("warning: log rate 30 Hz rounded to 28.571428571428573 Hz"),
@@ -645,7 +659,7 @@ fn an_unstable_rk4_step_is_warned_about() {
         err.starts_with("warning: s.json: integrator.rk4_step_s = 0.001: RK4 is unstable above"),
         "{err}"
     );
-    let o = vlm(&["run", "s.json", "-o", "r.mcap"], &dir);
+    let o = vlm(&["run", "--log-encoding", "json", "s.json", "-o", "r.mcap"], &dir);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("warning: integrator.rk4_step_s = 0.001"), "{}", stderr(&o));
     let (_, messages, _) = read_log(&dir.join("r.mcap"));
@@ -656,4 +670,49 @@ fn an_unstable_rk4_step_is_warned_about() {
     let o = vlm(&["check", "ok.json"], &dir);
     assert_eq!((o.status.code(), stderr(&o)), (Some(0), String::new()));
     fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The default log is protobuf: one `/state` message a sample (no `/valves` without
+/// `--pwm-detail`), `/tf` and `/log` with Foxglove's schemas, every schema a
+/// `FileDescriptorSet` naming its message, and the `vlm.*` numbers as `float` at the paper's
+/// tolerance. Its content is checked field by field against the JSON log in
+/// `tests/python/test_protobuf_log.py`, through the `mcap` package's protobuf decoder.
+#[test]
+fn the_default_log_is_protobuf_with_a_message_per_sample() {
+    use prost::Message as _;
+    let dir = temp_dir("protobuf");
+    fs::write(dir.join("s.json"), short_scenario(1.0, "")).unwrap();
+    for (args, valves) in [(&["--quiet"][..], 0), (&["--quiet", "--pwm-detail"][..], 1)] {
+        let o = vlm(&[&["run", "s.json", "-o", "p.mcap"][..], args].concat(), &dir);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let bytes = fs::read(dir.join("p.mcap")).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+        let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+        for (id, n) in &summary.stats.as_ref().unwrap().channel_message_counts {
+            let ch = &summary.channels[id];
+            assert_eq!(ch.message_encoding, "protobuf", "{}", ch.topic);
+            let schema = ch.schema.as_ref().expect("a schema");
+            assert_eq!(schema.encoding, "protobuf", "{}", ch.topic);
+            let set = prost_types::FileDescriptorSet::decode(&schema.data[..]).unwrap();
+            let (package, name) = schema.name.rsplit_once('.').unwrap();
+            let file = set.file.last().unwrap();
+            assert_eq!(file.package(), package, "{}", schema.name);
+            assert!(file.message_type.iter().any(|m| m.name() == name), "{}", schema.name);
+            counts.insert(ch.topic.clone(), *n);
+        }
+        assert_eq!(counts["/state"], 101, "1 s at 100 Hz and the final sample");
+        assert_eq!(counts["/tf"], 101 + 4, "the body with every sample, the thrusters once");
+        assert_eq!(counts.get("/valves").map_or(0, |n| u64::from(*n > 101)), valves, "{counts:?}");
+        assert!(counts["/log"] >= 3, "start, the attitude command, the end");
+        let start = metadata(&bytes, &summary, "vlm.run");
+        assert_eq!(start["message_encoding"], "protobuf, vlm.* numbers as float");
+    }
+    // A precision is a protobuf choice: with JSON it is a usage error naming the flag.
+    let o = vlm(&["run", "s.json", "--no-log", "--log-encoding", "json", "--log-precision", "double"], &dir);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--log-precision = double: must be auto with --log-encoding json"),
+        "{}",
+        stderr(&o)
+    );
 }

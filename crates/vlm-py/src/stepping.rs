@@ -6,12 +6,12 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use pyo3::exceptions::PyOSError;
+use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use serde_json::Value;
 use vlm_cli::CliError;
-use vlm_cli::run_log::{LogSettings, Outcome, RunLog};
+use vlm_cli::run_log::{self, LogSettings, Outcome, PrecisionChoice, RunLog};
 use vlm_core::scenario::{Command, RecorderParams};
 use vlm_core::system::{Observer, Sample, Simulation, SimulationError};
 
@@ -156,18 +156,42 @@ impl PySimulation {
     /// temporary file beside it, renamed to `log` when the run reaches its end, or to
     /// `<stem>.partial.mcap` after a numerical failure or when the run is closed (`close()`,
     /// the end of a `with` block, or the object going away) before its end. `OSError` for a
-    /// path that cannot be written (before any step) or a write that fails.
+    /// path that cannot be written (before any step) or a write that fails. `log_encoding`
+    /// and `log_precision` are `vlm run`'s `--log-encoding` (`"protobuf"` or `"json"`) and
+    /// `--log-precision` (`"auto"`, `"single"` or `"double"`; protobuf only); `ValueError`
+    /// for another value.
     #[new]
     #[pyo3(
-        signature = (scenario, *, log_rate_hz = LogRate::Default, log = None),
-        text_signature = "(scenario, *, log_rate_hz=100.0, log=None)"
+        signature = (scenario, *, log_rate_hz = LogRate::Default, log = None, log_encoding = "protobuf", log_precision = "auto"),
+        text_signature = "(scenario, *, log_rate_hz=100.0, log=None, log_encoding='protobuf', log_precision='auto')"
     )]
     fn new(
         py: Python<'_>,
         scenario: &Bound<'_, PyScenario>,
         log_rate_hz: LogRate,
         log: Option<PathBuf>,
+        log_encoding: &str,
+        log_precision: &str,
     ) -> PyResult<Self> {
+        let json = match log_encoding {
+            "protobuf" => false,
+            "json" => true,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "log_encoding = {other:?}: must be \"protobuf\" or \"json\""
+                )));
+            }
+        };
+        let precision = match (log_precision, json) {
+            ("auto", _) => PrecisionChoice::Auto,
+            ("single", false) => PrecisionChoice::Single,
+            ("double", false) => PrecisionChoice::Double,
+            (other, _) => {
+                return Err(PyValueError::new_err(format!(
+                    "log_precision = {other:?}: must be \"auto\", \"single\" or \"double\" (and \"auto\" with log_encoding=\"json\", whose log keeps 12 significant digits)"
+                )));
+            }
+        };
         let mut sc = scenario.get().inner.clone();
         log_rate_hz.apply(&mut sc)?;
         let checked = checked_with_warnings(py, sc.clone())?;
@@ -184,8 +208,9 @@ impl PySimulation {
                 let settings = LogSettings {
                     source: &source,
                     state_rate_hz,
-                    valve_rate: "the state rate",
+                    valve_detail: false,
                     warnings: &warnings,
+                    encoding: run_log::encoding(json, precision, checked.scenario()),
                 };
                 let log =
                     RunLog::start(&path, false, checked.scenario(), &settings).map_err(|e| log_error(&e))?;

@@ -5,7 +5,7 @@
 
 import os
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, TypedDict, final
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -97,7 +97,13 @@ class Run:
 @final
 class Simulation:
     def __new__(
-        cls, scenario: Scenario, *, log_rate_hz: float | None = 100.0, log: str | os.PathLike[str] | None = None
+        cls,
+        scenario: Scenario,
+        *,
+        log_rate_hz: float | None = 100.0,
+        log: str | os.PathLike[str] | None = None,
+        log_encoding: Literal["protobuf", "json"] = "protobuf",
+        log_precision: Literal["auto", "single", "double"] = "auto",
     ) -> Simulation: ...
     def step(self) -> None: ...
     def advance_to(self, t_s: float) -> None: ...

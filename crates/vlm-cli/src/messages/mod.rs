@@ -1,4 +1,6 @@
-//! The log's message types (JSON-encoded) and their JSON Schemas, by concern:
+//! The log's message types and their schemas, by concern: [`protobuf`] (the default
+//! encoding: the `vlm.State` and `vlm.Valves` messages and Foxglove's, with their
+//! `FileDescriptorSet`s), and for the JSON encoding (`--log-encoding json`):
 //! [`payloads`] (the `vlm.*` message of each part of a sample, the core's part serialised
 //! as it is, and the rounding of its floats), [`foxglove`] (Foxglove's `Time`, `FrameTransform` and `Log`, with their
 //! schemas), [`schemas`] (the generated `vlm.*` schemas and the field descriptions) and
@@ -12,6 +14,7 @@
 pub mod foxglove;
 pub mod layout;
 pub mod payloads;
+pub mod protobuf;
 pub mod schemas;
 
 pub use foxglove::{FrameTransform, Level, LogMsg, Time};
