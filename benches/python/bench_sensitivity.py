@@ -19,7 +19,8 @@ in how many of 20 draws relative noise of 1e-8, 1e-7 and 1e-6 on the outputs mov
 printed correlation (numpy's generator, seed 1).
 
 For each it prints, as Markdown rows: the wall time of both studies (median over the
-repetitions), the speed-up against ``exact`` (median of the per-repetition ratios), the
+repetitions), the process's CPU time for the analysis (all threads; after a short warm-up
+analysis, so that no import is in it), the speed-up against ``exact`` (median of the per-repetition ratios), the
 largest difference from ``exact`` of each output's relative change from its reference (the
 quantity Table II ranks), the number of Table II correlations that differ from ``exact`` at
 the three decimals printed, and the largest difference of a correlation.
@@ -28,13 +29,19 @@ Run: ``.venv/bin/python benches/python/bench_sensitivity.py`` (``make bench``, m
 release build; about a minute per repetition on two threads). ``--quick`` (``make test``'s
 smoke run): the analysis's quick mode (three parameters per study, 2^3 runs each) of 0.5 s
 runs, once, so that the bench is known to run, not to measure.
+
+Wall times are comparable only within one session: the same code took 18.5 s on
+2026-12-15 and 25-51 s on 2026-12-22 (docs/performance.md, "Table II's wall time"), with the
+same instruction count; the header line gives the load average at the start.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,11 +146,17 @@ def main() -> None:
         "fast": base.with_overrides({"integrator.stepping": "fast"}),
     }
     walls: dict[str, list[float]] = {k: [] for k in configurations}
+    cpus: dict[str, list[float]] = {k: [] for k in configurations}
     ratios: dict[str, list[float]] = {k: [] for k in configurations}
     last: dict[str, Analysis] = {}
+    load = os.getloadavg()[0]
+    # The one-time work of the first analysis (imports) outside the timed CPU.
+    run(base.with_overrides({"duration_s": 0.05}), True, args.threads)
     for _ in range(args.repeats):
         for name, scenario in configurations.items():
+            cpu0 = time.process_time()
             last[name] = run(scenario, args.quick, args.threads)
+            cpus[name].append(time.process_time() - cpu0)
             walls[name].append(last[name].wall_time_s)
         for name in configurations:
             ratios[name].append(walls["exact"][-1] / walls[name][-1])
@@ -151,19 +164,21 @@ def main() -> None:
     print(
         f"sensitivity analysis, {len(last['exact'].thruster.design)} + {len(last['exact'].valve.design)} runs "
         f"(+2 references) of {base.duration_s:g} s, threads={args.threads}, "
-        f"median of {args.repeats}"
+        f"median of {args.repeats}; load average {load:.2f} at the start (wall time depends on the host and its "
+        "load, the CPU time, all threads, less so: compare runs of one session only)"
     )
     print()
     print(
-        "| configuration | wall | speed-up | "
+        "| configuration | wall | CPU | speed-up | "
         + " | ".join(f"max abs diff of {k}" for k in keys)
         + " | printed correlations moved | max abs diff of a correlation |"
     )
-    print("|---|---:|---:|" + "---:|" * len(keys) + "---:|---:|")
+    print("|---|---:|---:|---:|" + "---:|" * len(keys) + "---:|---:|")
     for name in configurations:
         change, moved, worst = compare(last["exact"], last[name])
         print(
-            f"| {name} | {statistics.median(walls[name]):.2f} s | {statistics.median(ratios[name]):.2f}x | "
+            f"| {name} | {statistics.median(walls[name]):.2f} s | {statistics.median(cpus[name]):.2f} s | "
+            f"{statistics.median(ratios[name]):.2f}x | "
             + " | ".join(f"{change[k]:.2e}" for k in keys)
             + f" | {moved} | {worst:.4f} |"
         )

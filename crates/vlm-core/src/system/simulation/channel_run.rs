@@ -21,6 +21,9 @@ pub(super) struct ChannelRun<const C: usize> {
     pub isolated: bool,
     /// The first channel with equal parameters ([`super::sharing`]).
     pub parameter_class: usize,
+    /// The first channel whose controllers' model (the nominal channel) is equal: the one
+    /// whose feed-forward this channel takes under the same reference ([`super::sharing`]).
+    pub nominal_class: usize,
     /// The channel's integrator (partitioned stepping).
     pub stepper: Stepper<C>,
     /// The first step size that succeeded after each kind of segment start the last time it
@@ -45,6 +48,7 @@ impl<const C: usize> ChannelRun<C> {
             duty: 0.0,
             isolated: false,
             parameter_class: 0,
+            nominal_class: 0,
             stepper,
             step_memory: [None; STEP_MEMORY_SLOTS],
             mode: PlungerMode::Seated,

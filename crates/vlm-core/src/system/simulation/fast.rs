@@ -344,6 +344,11 @@ pub(super) struct FastStepping<const C: usize> {
     impulse_scale: PerChannel<f64>,
     /// Per channel, the largest chamber liquid and vapour masses at a period end so far, kg.
     mass_scale: PerChannel<[f64; 2]>,
+    /// Per channel, whether its windows, chain, limit and leverage are as [`Self::forget`]
+    /// left them (nothing has been recorded or replayed since), so that forgetting again
+    /// changes nothing: a channel following its twin is forgotten every period, and its
+    /// windows are kilobytes.
+    forgotten: PerChannel<bool>,
     pub(super) summary: FastSummary,
 }
 
@@ -366,6 +371,7 @@ where
             rtol,
             impulse_scale: [0.0; MAX_THRUSTERS],
             mass_scale: [[0.0; 2]; MAX_THRUSTERS],
+            forgotten: [true; MAX_THRUSTERS],
             summary: FastSummary::default(),
         }
     }
@@ -379,6 +385,10 @@ where
 
     /// Forgets channel `c`'s periods (its physics changed, or it stopped following a twin).
     pub(super) fn forget(&mut self, c: usize) {
+        if self.forgotten[c] {
+            return;
+        }
+        self.forgotten[c] = true;
         self.windows[c] = [Window::EMPTY; REGIMES];
         self.chain[c] = 0;
         self.limit[c] = FIRST_CHAIN;
@@ -414,6 +424,8 @@ where
         heater: &HeaterDrive,
         leverage: f64,
     ) -> Option<(SVector<f64, C>, PlungerMode, f64)> {
+        // (A refit below changes the window.)
+        self.forgotten[c] = false;
         let r = regime(x[0]);
         let w = &self.windows[c][r];
         // A duty in quick change is a transient of the loops: the map's inputs move faster
@@ -593,6 +605,7 @@ where
         events: u64,
     ) {
         self.summary.exact_channel_periods += 1;
+        self.forgotten[c] = false;
         let x = Self::inputs(duty, p_tank_pa, start);
         let increment = end - start;
         let di = increment[ch::IMPULSE];
@@ -722,6 +735,7 @@ where
                 + increment[ch::PROPELLANT_ENERGY];
         }
         self.channels[c].mode = mode;
+        fast.forgotten[c] = false;
         fast.windows[c][regime(x[0])].last_duty = x[0];
         fast.chain[c] += 1;
         fast.summary.replayed_channel_periods += 1;

@@ -656,6 +656,8 @@ where
         // Valve PI loops (38): measured thrust from the chamber state at t_k.
         let thrust = self.model.thrusts_n(&self.y);
         let p_tank = self.model.tank_pressure_pa(&self.y);
+        // Each channel's feed-forward this period (NaN: not computed).
+        let mut ff_of = [f64::NAN; MAX_THRUSTERS];
         for c in 0..self.n {
             match &mut self.drive {
                 ValveDrive::Closed => {}
@@ -672,11 +674,24 @@ where
             }
             let nominal = &self.nominal[c];
             let supply = nominal.valve.params().supply_voltage_v;
+            let thrust_ref_n = self.channels[c].thrust_ref_n;
             let ff = if self.scenario.valve_control.model_feedforward {
-                supply * nominal.feedforward_duty(self.channels[c].thrust_ref_n, p_tank)
+                // The first channel of equal nominal parameters under the same reference has
+                // the same feed-forward, bit for bit (a pure function of the two): symmetric
+                // layouts under symmetric commands compute it once (`sharing`).
+                let o = self.channels[c].nominal_class;
+                if o < c
+                    && !ff_of[o].is_nan()
+                    && self.channels[o].thrust_ref_n.to_bits() == thrust_ref_n.to_bits()
+                {
+                    ff_of[o]
+                } else {
+                    supply * nominal.feedforward_duty(thrust_ref_n, p_tank)
+                }
             } else {
                 0.0
             };
+            ff_of[c] = ff;
             let run = &mut self.channels[c];
             run.duty = run.pi.sample(run.thrust_ref_n, thrust[c], ff, period_s, supply).duty;
         }

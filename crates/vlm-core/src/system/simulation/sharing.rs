@@ -10,7 +10,9 @@
 //! (the paper's four thrusters in its thrust phase) integrate one channel in place of four,
 //! and the results are the same bits. The integrator counters count the work as if it had
 //! been done (so summaries do not change); [`super::Engine::shared_channel_periods`] counts
-//! what was saved.
+//! what was saved. Likewise a channel whose nominal parameters (the controllers' model)
+//! equal an earlier one's takes that channel's feed-forward when their thrust references
+//! are the same bits (the feed-forward is a pure function of the two).
 
 use nalgebra::{Const, DimMin, SVector};
 
@@ -30,12 +32,15 @@ impl<const C: usize> Engine<C>
 where
     Const<C>: DimMin<Const<C>, Output = Const<C>>,
 {
-    /// Sets each channel's parameter class: the first channel of equal parameters (itself if
-    /// none before it). When the run is set up and whenever a fault changes a channel.
+    /// Sets each channel's parameter class and nominal class: the first channel of equal
+    /// parameters, and of equal nominal parameters (itself if none before it). When the run
+    /// is set up and whenever a command (a fault, a heater drive) changes a channel.
     pub(super) fn set_parameter_classes(&mut self) {
         for c in 0..self.n {
             let class = (0..c).find(|&o| self.model.channel(o) == self.model.channel(c)).unwrap_or(c);
             self.channels[c].parameter_class = class;
+            let nominal = (0..c).find(|&o| self.nominal[o] == self.nominal[c]).unwrap_or(c);
+            self.channels[c].nominal_class = nominal;
         }
     }
 
