@@ -128,3 +128,20 @@ def test_a_log_path_that_cannot_be_written_is_refused_before_any_step(tmp_path: 
         vlm_py.Simulation(vlm_py.Scenario.paper(), log=tmp_path / "nowhere" / "run.mcap")
     with pytest.raises(OSError, match="is a directory"):
         vlm_py.Simulation(vlm_py.Scenario.paper(), log=tmp_path)
+
+
+def test_the_encoding_is_chosen_as_vlm_run_chooses_it(tmp_path: Path) -> None:
+    sc = vlm_py.Scenario.paper().with_overrides({"duration_s": 0.1})
+    for encoding, precision, described in [
+        ("protobuf", "auto", "protobuf, vlm.* numbers as float"),
+        ("protobuf", "double", "protobuf, vlm.* numbers as double"),
+        ("json", "auto", "json, numbers to 12 significant digits"),
+    ]:
+        path = tmp_path / f"{encoding}-{precision}.mcap"
+        sim = vlm_py.Simulation(sc, log=path, log_encoding=encoding, log_precision=precision)  # type: ignore[arg-type]
+        sim.advance_to(0.1)
+        assert read_log(path).metadata["vlm.run"]["message_encoding"] == described
+    with pytest.raises(ValueError, match='log_encoding = "xml": must be "protobuf" or "json"'):
+        vlm_py.Simulation(sc, log=tmp_path / "x.mcap", log_encoding="xml")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match='log_precision = "double": must be'):
+        vlm_py.Simulation(sc, log=tmp_path / "x.mcap", log_encoding="json", log_precision="double")

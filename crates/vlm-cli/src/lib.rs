@@ -231,13 +231,14 @@ struct RunArgs {
     /// topics stay at --log-rate).
     #[arg(long)]
     pwm_detail: bool,
-    /// The log's message encoding: protobuf (one /state and one /valves message a sample,
-    /// Foxglove's own schemas for /tf and /log) or JSON (a topic per part and thruster, with
-    /// JSON Schemas, as vlm wrote before protobuf became the default).
+    /// The log's message encoding: protobuf (one /state message a sample with every part,
+    /// thruster and valve; Foxglove's own schemas for /tf and /log) or JSON (a topic per part
+    /// and thruster, with JSON Schemas, as vlm wrote before protobuf became the default).
     #[arg(long, value_enum, default_value = "protobuf", value_name = "ENCODING")]
     log_encoding: LogEncodingArg,
-    /// The protobuf log's numbers: float or double; auto: float when the integrator is
-    /// adaptive with rtol >= 16 * 2^-24 = 9.5e-7 (the paper's 1e-6), double otherwise.
+    /// The protobuf log's numbers: single (float) or double; auto: single when the
+    /// integrator is adaptive with rtol >= 16 * 2^-24 = 9.5e-7 (the paper's 1e-6), double
+    /// otherwise.
     #[arg(long, value_enum, default_value = "auto", value_name = "PRECISION")]
     log_precision: LogPrecisionArg,
     /// Fast stepping: sets the scenario's integrator.stepping to "fast" (periods taken from

@@ -59,8 +59,8 @@ use crate::messages::{self, FrameTransform, Level, LogMsg, SchemaDef, Stamped};
 /// How the log's messages are encoded (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Encoding {
-    /// Protobuf (the default): one `/state` and one `/valves` message a sample, the numbers
-    /// in the given precision.
+    /// Protobuf (the default): one `/state` message a sample (and `/valves` with the valve
+    /// detail), the numbers in the given precision.
     Protobuf(Precision),
     /// JSON with JSON Schemas: a message per sample part and thruster.
     Json,
