@@ -278,13 +278,13 @@ fn add_channels<W: Write + Seek>(
             let pb = encoding.schema_encoding();
             let vlm = protobuf::vlm_schema(precision);
             let state = w.add_schema("vlm.State", pb, &vlm)?;
-            let valves = if valve_detail { w.add_schema("vlm.Valves", pb, &vlm)? } else { 0 };
             let tf = w.add_schema("foxglove.FrameTransform", pb, &protobuf::frame_transform_schema())?;
             let log = w.add_schema("foxglove.Log", pb, &protobuf::log_schema())?;
             Ok(Channels {
                 samples: SampleChannels::Protobuf {
                     state: add_channel(w, encoding, state, topics::STATE)?,
                     valves: if valve_detail {
+                        let valves = w.add_schema("vlm.Valves", pb, &vlm)?;
                         Some(add_channel(w, encoding, valves, topics::VALVES)?)
                     } else {
                         None

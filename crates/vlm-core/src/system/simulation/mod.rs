@@ -656,8 +656,8 @@ where
         // Valve PI loops (38): measured thrust from the chamber state at t_k.
         let thrust = self.model.thrusts_n(&self.y);
         let p_tank = self.model.tank_pressure_pa(&self.y);
-        // Each channel's feed-forward this period (NaN: not computed).
-        let mut ff_of = [f64::NAN; MAX_THRUSTERS];
+        // Each channel's feed-forward this period, once computed.
+        let mut ff_of: PerChannel<Option<f64>> = [None; MAX_THRUSTERS];
         for c in 0..self.n {
             match &mut self.drive {
                 ValveDrive::Closed => {}
@@ -680,18 +680,13 @@ where
                 // the same feed-forward, bit for bit (a pure function of the two): symmetric
                 // layouts under symmetric commands compute it once (`sharing`).
                 let o = self.channels[c].nominal_class;
-                if o < c
-                    && !ff_of[o].is_nan()
-                    && self.channels[o].thrust_ref_n.to_bits() == thrust_ref_n.to_bits()
-                {
-                    ff_of[o]
-                } else {
-                    supply * nominal.feedforward_duty(thrust_ref_n, p_tank)
-                }
+                let twin = ff_of[o]
+                    .filter(|_| o < c && self.channels[o].thrust_ref_n.to_bits() == thrust_ref_n.to_bits());
+                twin.unwrap_or_else(|| supply * nominal.feedforward_duty(thrust_ref_n, p_tank))
             } else {
                 0.0
             };
-            ff_of[c] = ff;
+            ff_of[c] = Some(ff);
             let run = &mut self.channels[c];
             run.duty = run.pi.sample(run.thrust_ref_n, thrust[c], ff, period_s, supply).duty;
         }
