@@ -4,7 +4,8 @@ flushes every chunk it completes, so a streaming reader recovers the run up to t
 complete chunk; the chunk being filled is cut off and is where reading stops.
 
 The binary is ``$VLM_BIN`` or ``target/debug/vlm`` (``cargo build -p vlm-cli``); without it,
-or without the ``mcap`` and ``zstandard`` packages, the test is skipped.
+or without the ``mcap`` and ``zstandard`` packages (the test extra), the test fails: a skip
+in CI would hide it.
 """
 
 from __future__ import annotations
@@ -20,15 +21,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mcap.exceptions as mcap_exceptions
+import mcap.records as mcap_records
+import mcap.stream_reader as mcap_stream
 import mcap_messages
 import pytest
+import zstandard  # noqa: F401  (the reader's zstd chunks need it)
 
 ROOT = Path(__file__).resolve().parents[2]
-
-mcap_stream: Any = pytest.importorskip("mcap.stream_reader")
-mcap_records: Any = pytest.importorskip("mcap.records")
-mcap_exceptions: Any = pytest.importorskip("mcap.exceptions")
-pytest.importorskip("zstandard")
 
 # Generous: the wait is for the log to grow by a few chunks (each about 2.5 s of simulated
 # time, well under a second of the run), polled, so a slow or loaded machine only makes the
@@ -43,7 +43,7 @@ def vlm_bin() -> Path:
     env = os.environ.get("VLM_BIN")
     path = Path(env) if env else ROOT / "target" / "debug" / "vlm"
     if not path.is_file():
-        pytest.skip(f"the vlm binary is not built ({path}): cargo build -p vlm-cli")
+        pytest.fail(f"the vlm binary is not built ({path}): cargo build -p vlm-cli", pytrace=False)
     return path
 
 

@@ -58,7 +58,7 @@ def vlm_bin() -> Path:
     env = os.environ.get("VLM_BIN")
     path = Path(env) if env else ROOT / "target" / "debug" / "vlm"
     if not path.is_file():
-        pytest.skip(f"the vlm binary is not built ({path}): cargo build -p vlm-cli")
+        pytest.fail(f"the vlm binary is not built ({path}): cargo build -p vlm-cli", pytrace=False)
     return path
 
 
