@@ -33,6 +33,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::water;
 
+/// Rounding steps of `ln p` within which the Newton iteration of the pressure model (19)
+/// counts as converged ([`SaturatedVapour::pressure_from_density_term`]).
+const NEWTON_ROUNDING_STEPS: f64 = 4.0;
+
 /// Coefficients of the Antoine equation (11), `T = B / (A - log10 p) + C`, with `p` in Pa
 /// and `T` in K.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -506,15 +510,87 @@ impl SaturatedVapour {
             // d(p/T)/d(ln p) = p (1/T - p T' / T^2).
             let dg = p * (1.0 - p * dt_k(p) / t) / t;
             let mut next = s - g / dg;
-            if next <= lo || next >= hi || !next.is_finite() {
-                next = 0.5 * (lo + hi);
-            }
-            if (next - s).abs() < 1e-15 {
+            // Converged when Newton's step is within a few rounding steps of `ln p` (one
+            // is 1.8e-15 near 3 bar): quadratic convergence leaves an error far below that.
+            // This comes before the bracket's safeguard: the converged point is usually an
+            // end of the bracket itself (the last iterate that moved it), and a step onto
+            // it was taken for a step outside and bisected: 20-29 evaluations a call where
+            // 4 do (test `density_inversion_converges_in_a_few_newton_steps`). Before, the bound was also below one rounding
+            // step (1e-15 absolute), met only at an exact fixed point.
+            if (next - s).abs() <= NEWTON_ROUNDING_STEPS * f64::EPSILON * s.abs() {
                 s = next;
                 break;
+            }
+            if next <= lo || next >= hi || !next.is_finite() {
+                next = 0.5 * (lo + hi);
             }
             s = next;
         }
         s.exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::Cell;
+
+    use super::{
+        Antoine, Linearization, SaturatedVapour, SaturationCurve, VapourModel,
+        if97_dtemperature_dpressure_k_pa, if97_temperature_k,
+    };
+    use crate::water;
+
+    /// The Newton inversion of (19) stops at its converged step: 4-5 evaluations of the
+    /// curve a call over 1-5 bar, for Antoine and IF97, where the loop took 20-29 on average (and
+    /// up to its 60) when it ran on until its bracket collapsed; and it returns the pressure
+    /// to round-off. Truth: `density_term` is the closed-form forward relation, so the round
+    /// trip must give back `p`.
+    #[test]
+    fn density_inversion_converges_in_a_few_newton_steps() {
+        let an = Antoine::WATER;
+        for curve in [SaturationCurve::Antoine, SaturationCurve::If97] {
+            let v = SaturatedVapour::with_curve(
+                an,
+                curve,
+                Linearization::taylor(&an, 3e5),
+                VapourModel::Antoine,
+                VapourModel::Antoine,
+                an.pressure_range_pa().0,
+            );
+            let mut most = 0;
+            for k in 0..=400 {
+                let p = 1e5 + 1e3 * f64::from(k);
+                let y = v.density_term(p);
+                let n = Cell::new(0);
+                let back = match curve {
+                    SaturationCurve::Antoine => v.invert_density(
+                        y,
+                        an.max_temperature_k,
+                        |q| {
+                            n.set(n.get() + 1);
+                            an.temperature_k(q)
+                        },
+                        |q| an.dtemperature_dpressure_k_pa(q),
+                    ),
+                    SaturationCurve::If97 => v.invert_density(
+                        y,
+                        water::CRITICAL_TEMPERATURE_K,
+                        |q| {
+                            n.set(n.get() + 1);
+                            if97_temperature_k(q)
+                        },
+                        if97_dtemperature_dpressure_k_pa,
+                    ),
+                };
+                // Tolerance: the stop's 4 rounding steps of `ln p` (12 near 3 bar) are
+                // 1e-14 of p, far more than quadratic convergence leaves; measured at most
+                // 1.0e-15 (Antoine) and 2.1e-15 (IF97), limit 5e-15.
+                assert!((back - p).abs() <= 5e-15 * p, "{curve:?}: {p} -> {back}");
+                most = most.max(n.get());
+            }
+            // Regression limit: measured 4-5 evaluations of the curve (the first guess's
+            // and 3-4 Newton steps) at every pressure for both curves; limit 6.
+            assert!(most <= 6, "{curve:?}: up to {most} evaluations of the curve");
+        }
     }
 }

@@ -122,7 +122,9 @@ fn summary_json(scenario: &Scenario) -> String {
 
 /// `tests/data/paper_summary_antoine.json` was written by this function run on the code
 /// before `thruster.saturation` existed (main at e989cdc, where the Antoine curve was the
-/// only one). The default scenario must still give exactly that summary: every float to the
+/// only one), and re-pinned once since, when the feed-forward's thrust inverse got its closed
+/// form (CHANGELOG, issue 25: total impulse -9.6e-10 relative, the final attitude error
+/// +4.3e-11). The default scenario must still give exactly that summary: every float to the
 /// bit, every step and event count. On a mismatch the new summary is written next to the
 /// test binaries (`CARGO_TARGET_TMPDIR`) for a diff.
 #[test]
@@ -141,7 +143,10 @@ fn default_paper_summary_is_bit_identical_to_before_the_saturation_option() {
 /// inversion of (19)), and with the literal exhaust temperature `T_1 = T_sat(p1)`. The
 /// fixtures `tests/data/paper_5s_exact_antoine.json` and
 /// `paper_5s_exhaust_saturation_antoine.json` were written by `summary_json` of these
-/// scenarios on main at e989cdc, before `thruster.saturation` existed.
+/// scenarios on main at e989cdc, before `thruster.saturation` existed, and re-pinned once,
+/// with the default's, when the Newton inversion of (19) stopped at its converged step and
+/// the feed-forward got its closed form (CHANGELOG, issue 25: total impulse +2.8e-14 and
+/// +2.1e-14 relative).
 #[test]
 fn antoine_exact_and_literal_modes_are_bit_identical_to_before_the_saturation_option() {
     let mut exact = Scenario::paper();

@@ -23,19 +23,21 @@ impl Observer for Keep {
 
 /// The summary of `Scenario::paper()` as main computed it before thruster lists (commit
 /// 74b376b, `vlm run --no-log --json`): the general system with the paper's four thrusters
-/// must give the same bits.
+/// must give the same bits. Re-pinned once since, when the feed-forward's thrust inverse got
+/// its closed form (CHANGELOG, issue 25): the feed-forward duty moved by under 1e-12 of
+/// itself, the total impulse by -9.6e-10 relative.
 #[test]
 fn the_paper_scenario_is_bit_identical_to_the_four_thruster_code() {
     let s = Simulation::try_from(&Scenario::paper()).unwrap().run(&mut Discard).unwrap();
-    assert_eq!(s.total_impulse_n_s, 0.45501291274479894);
-    assert_eq!(s.propellant_expelled_kg, 0.0004522217240271847);
-    assert_eq!(s.propellant_used_kg, 0.000452221728663358);
-    assert_eq!(s.mean_specific_impulse_s, 102.60100733512995);
-    assert_eq!(s.final_tank_pressure_pa, 478367.1959702492);
-    assert_eq!(s.mass_balance_relative_error, 1.5959455978986625e-14);
-    assert_eq!(s.max_total_thrust_n, 0.005241700626358812);
-    assert_eq!((s.steps, s.rejected_steps), (8674741, 29343));
-    assert_eq!((s.rhs_evaluations, s.events_located), (53534248, 345748));
+    assert_eq!(s.total_impulse_n_s, 0.45501291230731766);
+    assert_eq!(s.propellant_expelled_kg, 0.00045222172361924595);
+    assert_eq!(s.propellant_used_kg, 0.00045222172825559043);
+    assert_eq!(s.mean_specific_impulse_s, 102.60100732903615);
+    assert_eq!(s.final_tank_pressure_pa, 478367.1959889114);
+    assert_eq!(s.mass_balance_relative_error, 1.0177044392397269e-14);
+    assert_eq!(s.max_total_thrust_n, 0.005241700626791501);
+    assert_eq!((s.steps, s.rejected_steps), (8674795, 29450));
+    assert_eq!((s.rhs_evaluations, s.events_located), (53535214, 345748));
 }
 
 /// Overrides that repeat the shared values change nothing, and a real override changes

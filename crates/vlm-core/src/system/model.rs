@@ -502,11 +502,82 @@ impl Model {
     }
 }
 
+/// Width of the bracket, relative to the tank pressure, within which
+/// [`chamber_pressure_for_thrust_pa`] takes the chamber pressure as found (its midpoint is the
+/// answer): 1e-12, the width the solve has used since the feed-forward was added (5e-7 Pa at
+/// 5 bar, some 8600 rounding steps of the pressure there, so the bracket's ends are evaluated
+/// well clear of the thrust's own rounding).
+const THRUST_INVERSE_RELATIVE_WIDTH: f64 = 1e-12;
+
+/// Secant rounds [`chamber_pressure_for_thrust_pa`] tries before it hands its bracket to
+/// regula falsi: an affine thrust (an ambient pressure) needs two, the curved thrust of the
+/// exhaust at `T_sat(p1)` three to five (the secant's order is 1.6; test
+/// `the_thrust_inverse_is_the_root_in_few_evaluations`).
+const THRUST_INVERSE_SECANT_ROUNDS: usize = 8;
+
+/// The chamber pressure `p1` in `(0, p_t)` at which the thrust `f_at(p1)` is `thrust_n`, given
+/// `f_max = f_at(p_t) > thrust_n`, as the midpoint of a bracket of width
+/// [`THRUST_INVERSE_RELATIVE_WIDTH`] `p_t` (or less) that holds the root.
+///
+/// The first guess is the closed form of a thrust proportional to the chamber pressure,
+/// `p1 = p_t F / F(p_t)`: exact up to rounding for the default flow-consistent nozzle in
+/// vacuum (`F = C_F p1 A_t`, docs/model.md §2). Each guess is checked by the two pressures
+/// half the width either side of it; where they straddle the root (always, for that nozzle)
+/// the guess is the answer, after two thrust evaluations. Otherwise the next guess is the
+/// secant through a pressure checked in this round and one of the round before (the tank's,
+/// first): exact for an affine thrust, such as one with an ambient pressure. After
+/// [`THRUST_INVERSE_SECANT_ROUNDS`] regula falsi goes on from the bracket found. The secant
+/// never uses the thrust at 0, which the nozzle sets to 0 while an ambient pressure makes it
+/// negative just above. Before this, regula falsi from `[0, p_t]` often hit the root with its
+/// first secant and then took 20-40 more evaluations to bring the far end of its bracket in
+/// (test `the_thrust_inverse_is_the_root_in_few_evaluations`; docs/performance.md).
+fn chamber_pressure_for_thrust_pa(
+    f_at: impl Fn(f64) -> f64,
+    thrust_n: f64,
+    p_tank_pa: f64,
+    f_max: f64,
+) -> f64 {
+    let g = |p: f64| f_at(p) - thrust_n;
+    let width = THRUST_INVERSE_RELATIVE_WIDTH * p_tank_pa;
+    // The bracket: `below` has a negative value, `above` a non-negative one.
+    let mut below = (0.0, -thrust_n);
+    let mut above = (p_tank_pa, f_max - thrust_n);
+    // The point the last round checked (the tank's, first), for the secant with this
+    // round's; not the two of one round, which are only the width apart.
+    let mut older = above;
+    let mut guess = p_tank_pa * (thrust_n / f_max);
+    for _ in 0..THRUST_INVERSE_SECANT_ROUNDS {
+        if !(guess > below.0 && guess < above.0) {
+            break;
+        }
+        let lo = (guess - 0.5 * width).max(below.0);
+        let hi = (guess + 0.5 * width).min(above.0);
+        let g_lo = if lo > below.0 { g(lo) } else { below.1 };
+        let newer = if g_lo >= 0.0 {
+            above = (lo, g_lo);
+            above
+        } else {
+            let g_hi = if hi < above.0 { g(hi) } else { above.1 };
+            if g_hi >= 0.0 {
+                return 0.5 * (lo + hi);
+            }
+            below = (hi, g_hi);
+            below
+        };
+        guess = newer.0 - newer.1 * (newer.0 - older.0) / (newer.1 - older.1);
+        older = newer;
+    }
+    let (a, b) = roots::regula_falsi(g, below, above, |a, b| (b - a).abs() <= width, 100);
+    0.5 * (a + b)
+}
+
 impl Channel {
     /// The model-based feed-forward duty for thrust `thrust_n` at tank pressure `p_tank_pa`:
     /// the static inverse of the thruster and valve models.
     ///
-    /// 1. the chamber pressure `p1` that gives the thrust (eq. (1)-(6), by bisection);
+    /// 1. the chamber pressure `p1` that gives the thrust (eq. (1)-(6); closed form for a
+    ///    thrust proportional to `p1`, checked by a bracket, else regula falsi:
+    ///    [`chamber_pressure_for_thrust_pa`]);
     /// 2. the liquid flow that balances the nozzle flow there, `m1 = m3(p1)`;
     /// 3. the opening that passes it, from (30)-(31) in steady state:
     ///    `x^3 = 12 mu L_p m1 / (rho pi d_seat (p_t - p1))`;
@@ -528,15 +599,7 @@ impl Channel {
         if f_max <= thrust_n {
             return 1.0;
         }
-        // Thrust rises with chamber pressure: one sign change of f_at(p) - F on [0, p_t].
-        let (lo, hi) = roots::regula_falsi(
-            |p| f_at(p) - thrust_n,
-            (0.0, -thrust_n),
-            (p_tank_pa, f_max - thrust_n),
-            |a, b| (b - a).abs() <= 1e-12 * p_tank_pa,
-            100,
-        );
-        let p1 = 0.5 * (lo + hi);
+        let p1 = chamber_pressure_for_thrust_pa(f_at, thrust_n, p_tank_pa, f_max);
         let m1 = th.nozzle().mass_flow_kg_s(th.vapour(), p1);
         let v = &self.valve;
         let vp = v.params();
@@ -925,5 +988,67 @@ impl<const S: usize> OdeSystem<S> for Held<'_> {
     #[inline]
     fn rhs(&self, _t_s: f64, y: &SVector<f64, S>, dydt: &mut SVector<f64, S>) {
         self.model.evaluate(y, &self.voltage_v, self.modes.as_ref(), self.tank_feeds, dydt, None);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::Cell;
+
+    use super::{THRUST_INVERSE_RELATIVE_WIDTH, chamber_pressure_for_thrust_pa};
+    use crate::scenario::Scenario;
+    use crate::system::Simulation;
+    use crate::thruster::ExhaustTemperature;
+
+    /// The feed-forward's thrust inverse against the root found by bisection down to
+    /// neighbouring floats: within half its bracket, in two thrust evaluations for the
+    /// default nozzle (thrust proportional to `p1`), and in a few secant steps for the
+    /// nozzles where the closed form is only a guess (an ambient pressure; the exhaust at
+    /// `T_sat(p1)`).
+    #[test]
+    fn the_thrust_inverse_is_the_root_in_few_evaluations() {
+        for (ambient_pa, exhaust, max_evaluations) in [
+            (0.0, ExhaustTemperature::FlowConsistent, 2),
+            (1e4, ExhaustTemperature::FlowConsistent, 4),
+            (0.0, ExhaustTemperature::Saturation, 8),
+        ] {
+            let mut sc = Scenario::paper();
+            sc.thruster.ambient_pressure_pa = ambient_pa;
+            sc.thruster.exhaust_temperature = exhaust;
+            let sim = Simulation::try_from(&sc).expect("a valid scenario");
+            let th = &sim.model().channel(0).thruster;
+            let p_t = sc.tank.initial_pressure_pa;
+            let f_at = |p: f64| th.nozzle().evaluate(th.vapour(), p).thrust_n;
+            let f_max = f_at(p_t);
+            for fraction in [1e-3, 0.05, 0.3, 0.5, 0.77, 0.999] {
+                let thrust = fraction * f_max;
+                let n = Cell::new(0);
+                let counted = |p: f64| {
+                    n.set(n.get() + 1);
+                    f_at(p)
+                };
+                let p1 = chamber_pressure_for_thrust_pa(counted, thrust, p_t, f_max);
+                // Truth: bisection of the same thrust until the bracket's ends are
+                // neighbouring floats (thrust rises with the pressure).
+                let (mut lo, mut hi) = (0.0_f64, p_t);
+                while hi - lo > 2.0 * f64::EPSILON * hi {
+                    let mid = 0.5 * (lo + hi);
+                    if f_at(mid) < thrust { lo = mid } else { hi = mid }
+                }
+                // Tolerance: the answer is the midpoint of a bracket of the stated width
+                // that holds the root, plus the truth's own two rounding steps.
+                let tol = 0.5 * THRUST_INVERSE_RELATIVE_WIDTH * p_t + 2.0 * f64::EPSILON * p_t;
+                assert!((p1 - lo).abs() <= tol, "{exhaust:?}, {ambient_pa} Pa, {fraction}: {p1} vs {lo}");
+                // Regression limits: measured 2 (every case of the default nozzle), 4 (the
+                // ambient pressure) and 5-7 (the saturation exhaust temperature); limits 2,
+                // 4 and 8. Regula falsi from [0, p_t], as before, took 3-7 or, where one
+                // end of its bracket stalled, 29-46 in the same cases.
+                assert!(
+                    n.get() <= max_evaluations,
+                    "{exhaust:?}, {ambient_pa} Pa, {fraction}: {} evaluations",
+                    n.get()
+                );
+            }
+        }
     }
 }
