@@ -451,6 +451,9 @@ impl SaturatedVapour {
 
     /// Eq. (20) (linearised) or (19) with (11) or IF97 (31) (exact): the pressure, Pa, at
     /// which the density term equals `y = m R_s / V` (Pa/K). Zero for `y <= 0`.
+    // Inlined with the exact mode's Newton solve out of line: every channel right-hand side
+    // calls it, and the compiler did not inline the whole (docs/performance.md).
+    #[inline]
     pub fn pressure_from_density_term(&self, y_pa_k: f64) -> f64 {
         if y_pa_k <= 0.0 {
             return 0.0;
@@ -461,23 +464,29 @@ impl SaturatedVapour {
         match self.pressure_model {
             // Eq. (20): p = (m R_s / V - beta2) / alpha2.
             VapourModel::Linearized => (y_pa_k - self.lin.beta2) * self.inverse_alpha2,
-            VapourModel::Antoine => match self.curve {
-                SaturationCurve::Antoine => {
-                    let an = &self.antoine;
-                    self.invert_density(
-                        y_pa_k,
-                        an.max_temperature_k,
-                        |p| an.temperature_k(p),
-                        |p| an.dtemperature_dpressure_k_pa(p),
-                    )
-                }
-                SaturationCurve::If97 => self.invert_density(
+            VapourModel::Antoine => self.exact_pressure_from_density_term(y_pa_k),
+        }
+    }
+
+    /// Eq. (19) solved for the pressure with the selected curve, above the knee.
+    #[inline(never)]
+    fn exact_pressure_from_density_term(&self, y_pa_k: f64) -> f64 {
+        match self.curve {
+            SaturationCurve::Antoine => {
+                let an = &self.antoine;
+                self.invert_density(
                     y_pa_k,
-                    water::CRITICAL_TEMPERATURE_K,
-                    if97_temperature_k,
-                    if97_dtemperature_dpressure_k_pa,
-                ),
-            },
+                    an.max_temperature_k,
+                    |p| an.temperature_k(p),
+                    |p| an.dtemperature_dpressure_k_pa(p),
+                )
+            }
+            SaturationCurve::If97 => self.invert_density(
+                y_pa_k,
+                water::CRITICAL_TEMPERATURE_K,
+                if97_temperature_k,
+                if97_dtemperature_dpressure_k_pa,
+            ),
         }
     }
 
