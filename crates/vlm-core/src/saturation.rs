@@ -523,9 +523,10 @@ impl SaturatedVapour {
             // is 1.8e-15 near 3 bar): quadratic convergence leaves an error far below that.
             // This comes before the bracket's safeguard: the converged point is usually an
             // end of the bracket itself (the last iterate that moved it), and a step onto
-            // it was taken for a step outside and bisected: 20-29 evaluations a call where
-            // 4 do (test `density_inversion_converges_in_a_few_newton_steps`). Before, the bound was also below one rounding
-            // step (1e-15 absolute), met only at an exact fixed point.
+            // it was taken for a step outside and bisected: 20-29 iterations a call where
+            // 4 do (test `density_inversion_converges_in_a_few_newton_steps`). The bound
+            // was also below one rounding step (1e-15 absolute), met only at an exact fixed
+            // point.
             if (next - s).abs() <= NEWTON_ROUNDING_STEPS * f64::EPSILON * s.abs() {
                 s = next;
                 break;
@@ -550,9 +551,9 @@ mod tests {
     use crate::water;
 
     /// The Newton inversion of (19) stops at its converged step: 4-5 evaluations of the
-    /// curve a call over 1-5 bar, for Antoine and IF97, where the loop took 20-29 on average (and
-    /// up to its 60) when it ran on until its bracket collapsed; and it returns the pressure
-    /// to round-off. Truth: `density_term` is the closed-form forward relation, so the round
+    /// curve a call over 1-5 bar, for Antoine and IF97, where the loop took 20-29 iterations
+    /// on average (and up to its 60) when it ran on until its bracket collapsed; and it
+    /// returns the pressure to round-off. Truth: `density_term` is the closed-form forward relation, so the round
     /// trip must give back `p`.
     #[test]
     fn density_inversion_converges_in_a_few_newton_steps() {
