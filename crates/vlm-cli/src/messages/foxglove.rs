@@ -2,6 +2,8 @@
 //! its `Vector3` and `Quaternion`) and `foxglove.Log` (`/log`), with their JSON Schemas written
 //! out to match Foxglove's.
 
+use std::borrow::Cow;
+
 use serde::Serialize;
 use serde_json::{Value, json};
 
@@ -54,9 +56,10 @@ pub struct FrameTransform {
     /// Time of the transform.
     pub timestamp: Time,
     /// Parent frame: the inertial frame (the attitude), or the body (a thruster).
-    pub parent_frame_id: String,
-    /// Child frame: the spacecraft body, or `thruster_<c>`.
-    pub child_frame_id: String,
+    pub parent_frame_id: Cow<'static, str>,
+    /// Child frame: the spacecraft body, or `thruster_<c>` (borrowed for the body: the
+    /// attitude's transform is made once a sample, and its names allocate nothing).
+    pub child_frame_id: Cow<'static, str>,
     /// Zero for the body (centred in the inertial frame); a thruster's position, m.
     pub translation: Vector3,
     /// The body-to-inertial attitude.
@@ -73,8 +76,8 @@ impl FrameTransform {
     pub fn new(time_ns: u64, q: [f64; 4]) -> Self {
         Self {
             timestamp: Time::from_ns(time_ns),
-            parent_frame_id: INERTIAL_FRAME.to_owned(),
-            child_frame_id: BODY_FRAME.to_owned(),
+            parent_frame_id: Cow::Borrowed(INERTIAL_FRAME),
+            child_frame_id: Cow::Borrowed(BODY_FRAME),
             translation: Vector3::default(),
             rotation: Quaternion { x: r(q[1]), y: r(q[2]), z: r(q[3]), w: r(q[0]) },
         }
@@ -92,8 +95,8 @@ impl FrameTransform {
         let q = if norm < 1e-12 { [0.0, 0.0, 0.0, 1.0] } else { [w / norm, x / norm, y / norm, z / norm] };
         Self {
             timestamp: Time::from_ns(time_ns),
-            parent_frame_id: BODY_FRAME.to_owned(),
-            child_frame_id: format!("thruster_{c}"),
+            parent_frame_id: Cow::Borrowed(BODY_FRAME),
+            child_frame_id: Cow::Owned(format!("thruster_{c}")),
             translation: Vector3 { x: r(position_m[0]), y: r(position_m[1]), z: r(position_m[2]) },
             rotation: Quaternion { x: r(q[1]), y: r(q[2]), z: r(q[3]), w: r(q[0]) },
         }
